@@ -1,0 +1,38 @@
+//! The crate's one error type. Every variant names where the problem is (a file, a token or line,
+//! a field) so that a user can fix their input; nothing here panics on bad data.
+
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("{}: {source}", path.display())]
+    Io { path: PathBuf, source: std::io::Error },
+    /// A file whose content is wrong: `at` says where (a token, a line, a record), `message` what.
+    #[error("{}: {at}: {message}", file.display())]
+    Format { file: PathBuf, at: String, message: String },
+    /// A bad argument or configuration value.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    pub fn io(path: &Path, source: std::io::Error) -> Error {
+        Error::Io { path: path.to_path_buf(), source }
+    }
+
+    pub fn format(file: &Path, at: impl Into<String>, message: impl Into<String>) -> Error {
+        Error::Format { file: file.to_path_buf(), at: at.into(), message: message.into() }
+    }
+}
+
+/// Reads a whole file, naming it on failure.
+pub fn read_file(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(|e| Error::io(path, e))
+}
+
+/// Creates a file for buffered writing, naming it on failure.
+pub fn create_file(path: &Path) -> Result<std::io::BufWriter<std::fs::File>> {
+    std::fs::File::create(path).map(std::io::BufWriter::new).map_err(|e| Error::io(path, e))
+}

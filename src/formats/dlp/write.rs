@@ -1,0 +1,127 @@
+//! Writes a [`Recording`] as the five DLP files. Tokens are SHA-1 digests of the recording name,
+//! the record kind and its index, so the same recording always gets the same tokens.
+
+use super::{AgentRec, FrameRec, InstanceRec, ObstacleRec, SceneRec, file_of};
+use crate::scene::Recording;
+use crate::{Error, Result};
+use serde::Serialize;
+use std::io::Write;
+use std::path::Path;
+
+fn token(name: &str, kind: &str, index: &[usize]) -> String {
+    let mut h = sha1_smol::Sha1::new();
+    h.update(format!("{name}/{kind}/{index:?}").as_bytes());
+    h.digest().to_string()
+}
+
+/// Writes `records` as one JSON object keyed by token, without building it in memory.
+fn write_keyed<T: Serialize>(path: &Path, records: impl Iterator<Item = (String, T)>) -> Result<()> {
+    let mut out = crate::error::create_file(path)?;
+    let io = |e: std::io::Error| Error::io(path, e);
+    out.write_all(b"{").map_err(io)?;
+    for (i, (tok, rec)) in records.enumerate() {
+        if i > 0 {
+            out.write_all(b",").map_err(io)?;
+        }
+        write!(out, "\"{tok}\":").map_err(io)?;
+        serde_json::to_writer(&mut out, &rec).map_err(|e| io(e.into()))?;
+    }
+    out.write_all(b"}").map_err(io)?;
+    out.flush().map_err(io)
+}
+
+fn link(tokens: &[String], i: usize, step: isize) -> String {
+    i.checked_add_signed(step).and_then(|j| tokens.get(j)).cloned().unwrap_or_default()
+}
+
+/// Writes `rec` into `dir` as `NAME_{scene,frames,agents,instances,obstacles}.json`.
+pub fn write_recording(dir: &Path, rec: &Recording) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let name = rec.name.as_str();
+    let scene_token = token(name, "scene", &[]);
+    let frame_tokens: Vec<String> = (0..rec.frame_count()).map(|i| token(name, "frame", &[i])).collect();
+    let agent_tokens: Vec<String> = (0..rec.tracks.len()).map(|i| token(name, "agent", &[i])).collect();
+    let obstacle_tokens: Vec<String> = (0..rec.obstacles.len()).map(|i| token(name, "obstacle", &[i])).collect();
+    let instance_tokens: Vec<Vec<String>> =
+        rec.tracks.iter().enumerate().map(|(a, t)| (0..t.states.len()).map(|k| token(name, "instance", &[a, k])).collect()).collect();
+
+    let scene = SceneRec {
+        scene_token: Some(scene_token.clone()),
+        filename: Some(name.to_string()),
+        timestamp: Some(rec.start_time.clone()),
+        first_frame: Some(frame_tokens.first().cloned().unwrap_or_default()),
+        last_frame: Some(frame_tokens.last().cloned().unwrap_or_default()),
+        agents: Some(agent_tokens.clone()),
+        obstacles: Some(obstacle_tokens.clone()),
+    };
+    let path = file_of(dir, name, "scene");
+    let mut out = crate::error::create_file(&path)?;
+    serde_json::to_writer(&mut out, &scene).map_err(|e| Error::io(&path, e.into()))?;
+    out.flush().map_err(|e| Error::io(&path, e))?;
+
+    let mut per_frame: Vec<Vec<String>> = vec![Vec::new(); rec.frame_count()];
+    for (track, tokens) in rec.tracks.iter().zip(&instance_tokens) {
+        for (k, tok) in tokens.iter().enumerate() {
+            per_frame[track.first_frame + k].push(tok.clone());
+        }
+    }
+    let frames = per_frame.into_iter().enumerate().map(|(i, instances)| {
+        let rec = FrameRec {
+            frame_token: Some(frame_tokens[i].clone()),
+            scene_token: Some(scene_token.clone()),
+            timestamp: Some(rec.frame_times[i]),
+            prev: Some(link(&frame_tokens, i, -1)),
+            next: Some(link(&frame_tokens, i, 1)),
+            instances: Some(instances),
+        };
+        (frame_tokens[i].clone(), rec)
+    });
+    write_keyed(&file_of(dir, name, "frames"), frames)?;
+
+    let agents = rec.tracks.iter().enumerate().map(|(a, t)| {
+        let rec = AgentRec {
+            agent_token: Some(agent_tokens[a].clone()),
+            scene_token: Some(scene_token.clone()),
+            agent_type: Some(t.agent_type.name().to_string()),
+            size: Some(t.size.to_vec()),
+            first_instance: Some(instance_tokens[a].first().cloned().unwrap_or_default()),
+            last_instance: Some(instance_tokens[a].last().cloned().unwrap_or_default()),
+        };
+        (agent_tokens[a].clone(), rec)
+    });
+    write_keyed(&file_of(dir, name, "agents"), agents)?;
+
+    let instances = rec.tracks.iter().enumerate().flat_map(|(a, t)| {
+        let (tokens, agent, frames) = (&instance_tokens[a], &agent_tokens[a], &frame_tokens);
+        t.states.iter().enumerate().map(move |(k, s)| {
+            let rec = InstanceRec {
+                instance_token: Some(tokens[k].clone()),
+                agent_token: Some(agent.clone()),
+                frame_token: Some(frames[t.first_frame + k].clone()),
+                coords: Some(vec![s.x, s.y]),
+                heading: Some(s.heading),
+                // The DLP files store the absolute speed; the reader recovers the sign.
+                speed: Some(s.speed.abs()),
+                acceleration: Some(s.accel.to_vec()),
+                mode: Some(String::new()),
+                prev: Some(link(tokens, k, -1)),
+                next: Some(link(tokens, k, 1)),
+            };
+            (tokens[k].clone(), rec)
+        })
+    });
+    write_keyed(&file_of(dir, name, "instances"), instances)?;
+
+    let obstacles = rec.obstacles.iter().enumerate().map(|(i, o)| {
+        let rec = ObstacleRec {
+            obstacle_token: Some(obstacle_tokens[i].clone()),
+            scene_token: Some(scene_token.clone()),
+            obstacle_type: Some(o.agent_type.name().to_string()),
+            size: Some(o.size.to_vec()),
+            coords: Some(vec![o.x, o.y]),
+            heading: Some(o.heading),
+        };
+        (obstacle_tokens[i].clone(), rec)
+    });
+    write_keyed(&file_of(dir, name, "obstacles"), obstacles)
+}

@@ -1,0 +1,16 @@
+//! ParkDiffusion: heterogeneous multi-agent, multi-modal trajectory prediction for parking lots.
+//!
+//! Data flows one way: files ─[`formats`]→ [`scene::Recording`] ─[`sample`]→ [`sample::Sample`]
+//! → predictors ([`baselines`]) → [`eval`]. The simulator ([`sim`]) writes DLP files too.
+
+pub mod baselines;
+pub mod error;
+pub mod eval;
+pub mod formats;
+pub mod lot;
+pub mod predict;
+pub mod sample;
+pub mod scene;
+pub mod sim;
+
+pub use error::{Error, Result};

@@ -1,0 +1,163 @@
+//! How a vehicle moves along its path each frame: the speed it aims for (cruise, curves, the end
+//! of the path, whatever it must stop for within its braking distance), bounded acceleration, the
+//! junctions it crosses, and the claim it publishes of where it could still stop.
+
+use super::path::{Path, near};
+use super::statics::bounds;
+use super::world::{DT, Role, World, boxes_meet};
+use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
+
+/// Comfortable braking used for planning speeds, m/s².
+const BRAKE: f64 = 1.5;
+pub const MAX_BRAKE: f64 = 4.0;
+const MAX_ACCEL: f64 = 1.2;
+/// Largest lateral acceleration a vehicle accepts in a curve, m/s².
+const LATERAL: f64 = 1.5;
+/// Speed of a vehicle edging past pedestrians who do not make way, m/s: slow enough to stop
+/// within one frame inside the acceleration limit.
+const CREEP: f64 = 0.2;
+/// Seconds held up before a vehicle creeps and claims the next metres of its way.
+const PATIENCE: f64 = 3.0;
+
+impl World<'_> {
+    /// One frame of vehicle `i` along `path`; returns whether the path is still being followed.
+    pub(super) fn drive(&mut self, i: usize, path: &Path, vmax: f64) -> bool {
+        let (s, v, size) = (self.agents[i].s, self.agents[i].v, self.agents[i].size);
+        let length = path.length();
+        let ahead = v * v / (2.0 * BRAKE) + 2.5;
+        let mut target = vmax.min(self.agents[i].cruise);
+        let curvature = path.max_curvature(s, ahead);
+        if curvature > 1e-6 {
+            target = target.min((LATERAL / curvature).sqrt());
+        }
+        target = target.min((2.0 * BRAKE * (length - s)).sqrt());
+        let creep = self.agents[i].stuck > PATIENCE;
+        if creep {
+            target = target.min(CREEP);
+        }
+        let block = self.blocked_at(i, path, s, ahead, creep);
+        if let Some((d, _)) = block {
+            target = target.min((2.0 * BRAKE * (d - 1.0).max(0.0)).sqrt());
+        }
+        // Patience runs out only with pedestrians; other holdups resolve themselves.
+        let by_pedestrians = block.is_none_or(|(_, ped)| ped);
+        let a = ((target - v) / 0.6).clamp(-MAX_BRAKE, MAX_ACCEL);
+        let mut v_new = (v + a * DT).max(0.0);
+        let mut s_new = (s + v_new * DT).min(length);
+        if length - s_new < 0.03 && v_new < 0.25 {
+            (s_new, v_new) = (length, 0.0);
+        }
+        let p = path.pose(s_new);
+        let heading = path.heading(s_new);
+        if s_new > s && self.collides(i, &rectangle(p.x, p.y, heading, size[0], size[1]), false) {
+            if v_new > CREEP + 0.05 {
+                self.hard_stops += 1;
+            }
+            self.stand(i);
+            self.agents[i].stuck += DT;
+            return true;
+        }
+        let sign = if path.reverse { -1.0 } else { 1.0 };
+        let agent = &mut self.agents[i];
+        agent.accel = [sign * v_new * v_new * path.curvature(s_new), (sign * v_new - agent.speed) / DT];
+        // Patience comes back only once under way again, not with every shuffle forward.
+        agent.stuck = match (v_new > 0.5 || s_new >= length, by_pedestrians) {
+            (true, _) => 0.0,
+            (false, true) => agent.stuck + DT,
+            (false, false) => agent.stuck,
+        };
+        // Where it could still stop — and, held up for a while, the next metres of its way, so
+        // that pedestrians clear them instead of standing in them.
+        let stop = v_new * v_new / (2.0 * MAX_BRAKE) + if agent.stuck > PATIENCE { 2.5 } else { 0.5 };
+        let reach = (1.5 * v_new).max(stop).min(length - s_new);
+        // Dense and a little wider than the body, so that nothing slips between two samples.
+        let steps = (reach / 0.2).ceil() as usize;
+        agent.claim = (0..=steps)
+            .map(|k| {
+                let at = s_new + reach * k as f64 / steps.max(1) as f64;
+                let q = path.pose(at);
+                rectangle(q.x, q.y, path.heading(at), size[0] + 0.3, size[1] + 0.3)
+            })
+            .collect();
+        agent.claim_stop = ((stop / reach.max(1e-9)) * steps as f64).ceil() as usize + 1;
+        (agent.x, agent.y, agent.heading, agent.speed, agent.s, agent.v) = (p.x, p.y, heading, sign * v_new, s_new, v_new);
+        self.update_crossings(i);
+        let done = s_new >= length && v_new == 0.0;
+        if done {
+            self.agents[i].s = 0.0;
+        }
+        !done
+    }
+
+    /// Distance along `path` from `s` to the first thing within `ahead` metres that vehicle `i`
+    /// must stop for; starts crossing the junctions it reaches first. Held up by pedestrians for
+    /// long enough (`creep`), it overlooks them and edges on, which the final overlap check keeps
+    /// safe, until they have made way.
+    /// Returns the distance and whether a pedestrian (rather than a vehicle or zone) is the cause.
+    fn blocked_at(&mut self, i: usize, path: &Path, s: f64, ahead: f64, creep: bool) -> Option<(f64, bool)> {
+        let me = &self.agents[i];
+        let (size, cx, cy) = ([me.size[0] + 0.6, me.size[1] + 0.05], me.x, me.y);
+        // Parked vehicles were cleared when the path was planned.
+        let nearby: Vec<([Point; 4], bool)> = self
+            .agents
+            .iter()
+            .enumerate()
+            .filter(|(j, a)| {
+                let overlooked = creep && a.role == Role::Pedestrian;
+                *j != i && a.active && !a.parked && !overlooked && (a.x - cx).hypot(a.y - cy) < ahead + 12.0
+            })
+            .flat_map(|(_, a)| {
+                let ped = a.role == Role::Pedestrian;
+                // Pedestrians also where they will be in a second.
+                let soon = ped.then(|| {
+                    let (sn, cs) = a.heading.sin_cos();
+                    (rectangle(a.x + cs * a.speed, a.y + sn * a.speed, a.heading, a.size[0], a.size[1]), true)
+                });
+                std::iter::once((a.footprint(), ped)).chain(soon)
+            })
+            .collect();
+        // Within its own manoeuvre zone a vehicle needs no junction: the zone keeps others out.
+        let manoeuvring = self.zones.iter().any(|z| z.alive && z.started && z.holder == i);
+        // Announced zones give way to one another in the order they were announced.
+        // A vehicle in the middle of a junction goes on before any zone announced since.
+        let committed = self.junctions.iter().any(|j| j.inside(i));
+        let mine = self.zones.iter().position(|z| z.alive && z.holder == i).unwrap_or(if committed { 0 } else { usize::MAX });
+        // A zone announced around a vehicle already in it does not hold that vehicle back.
+        let here = bounds(&me.footprint());
+        let mut reached = Vec::new();
+        let mut blocked = None;
+        let mut d = 0.1;
+        while d <= ahead && s + d <= path.length() {
+            // The body where it will be, with a margin in front only: what it will sweep.
+            let q = path.pose(s + d);
+            let f = rectangle(q.x + 0.3 * q.theta.cos(), q.y + 0.3 * q.theta.sin(), path.heading(s + d), size[0], size[1]);
+            let fb = bounds(&f);
+            let other_zone = self.zones.iter().enumerate().any(|(k, z)| {
+                z.alive && z.holder != i && (z.started || k < mine) && boxes_meet(&z.rect, &fb) && !boxes_meet(&z.rect, &here)
+            });
+            let hit = nearby.iter().filter(|(o, _)| near(&f, o) && rectangles_overlap(&f, o)).map(|(_, ped)| *ped).reduce(|a, b| a && b);
+            let crossing = self.junctions.iter().any(|j| j.swept(&f, i));
+            if other_zone || crossing || hit.is_some() {
+                blocked = Some((d, !other_zone && !crossing && hit == Some(true)));
+                break;
+            }
+            let at_junctions: Vec<usize> = (0..self.junctions.len()).filter(|&j| boxes_meet(&self.junctions[j].rect, &fb)).collect();
+            if !manoeuvring && !at_junctions.iter().all(|&j| reached.contains(&j) || self.try_cross(i, j, path, s + d)) {
+                blocked = Some((d, false));
+                break;
+            }
+            reached.extend(at_junctions);
+            d += 0.25;
+        }
+        self.drop_unreached(i, &reached);
+        let trace = std::env::var("SIM_TRACE").ok().and_then(|v| v.parse::<usize>().ok()) == Some(i) && self.frame % 50 == 0;
+        if (trace || std::env::var("SIM_DEBUG").is_ok() && self.frame == 10590) && blocked.is_some() {
+            let d = blocked.map_or(0.0, |b| b.0);
+            let q = path.pose(s + d);
+            let f = rectangle(q.x + 0.3 * q.theta.cos(), q.y + 0.3 * q.theta.sin(), path.heading(s + d), size[0], size[1]);
+            let who: Vec<String> = self.agents.iter().enumerate().filter(|(j, a)| *j != i && a.active && rectangles_overlap(&f, &a.footprint())).map(|(j, a)| format!("{j} {:?}", a.role)).collect();
+            eprintln!("  {i} f{} stuck {:.1} creep {creep} blocked at {d:.2} by {who:?} swept {} zones {:?} junctions {:?}", self.frame, self.agents[i].stuck, self.junctions.iter().any(|j| j.swept(&f, i)), self.zones.iter().filter(|z| z.alive && boxes_meet(&z.rect, &bounds(&f))).map(|z| z.holder).collect::<Vec<_>>(), (0..self.junctions.len()).filter(|&j| boxes_meet(&self.junctions[j].rect, &bounds(&f))).collect::<Vec<_>>());
+        }
+        blocked
+    }
+}

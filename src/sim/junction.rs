@@ -1,0 +1,164 @@
+//! Junctions of the aisles, columns and entrance road. A vehicle crosses a junction only when
+//! the area it will sweep there does not meet the sweep of a vehicle already crossing, no other
+//! vehicle stands in it, and it can get wholly out behind the traffic ahead ("don't block the
+//! box") — so vehicles whose ways do not meet cross together, and queues never lock each other
+//! in a circle. Pedestrians cross junctions freely; vehicles yield to them as they go.
+
+use super::path::{Path, near};
+use super::statics::bounds;
+use super::world::{Role, World, boxes_meet};
+use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
+
+pub struct Junction {
+    pub rect: [Point; 2],
+    crossings: Vec<Crossing>,
+}
+
+struct Crossing {
+    agent: usize,
+    sweep: Vec<[Point; 4]>,
+    entered: bool,
+}
+
+impl Junction {
+    pub fn new(rect: [Point; 2]) -> Junction {
+        Junction { rect, crossings: Vec::new() }
+    }
+
+    pub fn debug(&self) -> Vec<(usize, bool)> {
+        self.crossings.iter().map(|c| (c.agent, c.entered)).collect()
+    }
+
+    /// Whether `agent` is in the middle of crossing here.
+    pub fn inside(&self, agent: usize) -> bool {
+        self.crossings.iter().any(|c| c.agent == agent && c.entered)
+    }
+
+    fn crossed_by(&self, agent: usize) -> bool {
+        self.crossings.iter().any(|c| c.agent == agent)
+    }
+
+    /// Whether footprint `f` meets the sweep of a vehicle other than `me` crossing here: vehicles
+    /// stop short of where others are crossing, even outside the junction's box.
+    pub fn swept(&self, f: &[Point; 4], me: usize) -> bool {
+        self.crossings.iter().any(|c| c.agent != me && sweeps_meet(&c.sweep, std::slice::from_ref(f)))
+    }
+
+    /// Whether a vehicle other than `me` is crossing with a sweep that meets `rect`.
+    pub fn busy_near(&self, rect: &[Point; 2], me: usize) -> bool {
+        self.crossings.iter().any(|c| c.agent != me && c.sweep.iter().any(|f| boxes_meet(&bounds(f), rect)))
+    }
+}
+
+fn sweeps_meet(a: &[[Point; 4]], b: &[[Point; 4]]) -> bool {
+    a.iter().any(|f| b.iter().any(|g| near(f, g) && rectangles_overlap(f, g)))
+}
+
+impl World<'_> {
+    /// Whether `rect` meets a junction: manoeuvres are planned clear of them, so that a vehicle
+    /// waiting to park never stands in a junction.
+    pub fn in_junction(&self, rect: &[Point; 2]) -> bool {
+        self.junctions.iter().any(|j| boxes_meet(&j.rect, rect))
+    }
+
+    /// Lets vehicle `i`, which reaches junction `j` at arc length `from` of `path`, cross now if
+    /// it may; returns whether it is (now) crossing.
+    pub(super) fn try_cross(&mut self, i: usize, j: usize, path: &Path, from: f64) -> bool {
+        if self.junctions[j].crossed_by(i) {
+            return true;
+        }
+        let size = self.agents[i].size;
+        let rect = self.junctions[j].rect;
+        // The sweep is padded as much as a follower's look-ahead reaches (see `blocked_at`).
+        let body = |at: f64, pad: bool| {
+            let q = path.pose(at);
+            let (l, w) = if pad { (1.2, 0.4) } else { (0.0, 0.0) };
+            rectangle(q.x, q.y, path.heading(at), size[0] + l, size[1] + w)
+        };
+        let inside = |at: f64| boxes_meet(&bounds(&body(at, false)), &rect);
+        let (mut start, length) = (from, path.length());
+        while start < length && !inside(start) {
+            start += 0.25;
+        }
+        let mut exit = start;
+        while exit < length && inside(exit) {
+            exit += 0.25;
+        }
+        // A turning body still swings wide just after the box: the sweep reaches a body length on.
+        let end = (exit + size[0]).min(length);
+        let sweep: Vec<[Point; 4]> = (0..=((end - start) / 0.25) as usize).map(|k| body(start + k as f64 * 0.25, true)).collect();
+        let junction = &self.junctions[j];
+        if junction.crossings.iter().any(|c| sweeps_meet(&c.sweep, &sweep)) {
+            return false;
+        }
+        if self.zones.iter().any(|z| z.alive && z.holder != i && boxes_meet(&z.rect, &rect)) {
+            return false;
+        }
+        let in_the_way = self.agents.iter().enumerate().any(|(k, a)| {
+            k != i && a.active && !a.parked && a.role == Role::Vehicle && !junction.crossed_by(k) && sweeps_meet(&[a.footprint()], &sweep)
+        });
+        if in_the_way || !self.exit_clear(i, path, exit) {
+            return false;
+        }
+        self.junctions[j].crossings.push(Crossing { agent: i, sweep, entered: false });
+        true
+    }
+
+    /// Whether vehicle `i` could get wholly out of a junction at `exit` on `path`, behind the
+    /// nearest vehicle ahead before the next junction.
+    fn exit_clear(&self, i: usize, path: &Path, exit: f64) -> bool {
+        let size = self.agents[i].size;
+        let others: Vec<[Point; 4]> = self
+            .agents
+            .iter()
+            .enumerate()
+            .filter(|(k, a)| *k != i && a.active && !a.parked && a.role == Role::Vehicle)
+            .map(|(_, a)| a.footprint())
+            .collect();
+        let end = (exit + 70.0).min(path.length());
+        let mut at = exit;
+        while at <= end {
+            let q = path.pose(at);
+            let f = rectangle(q.x, q.y, path.heading(at), size[0], size[1]);
+            if others.iter().any(|o| near(&f, o) && rectangles_overlap(&f, o)) {
+                return at - exit >= 1.5;
+            }
+            if at > exit + size[0] && self.junctions.iter().any(|jn| boxes_meet(&jn.rect, &bounds(&f))) {
+                break;
+            }
+            at += 0.5;
+        }
+        true
+    }
+
+    /// Marks the junctions vehicle `i` has entered and ends the crossings it has completed.
+    pub(super) fn update_crossings(&mut self, i: usize) {
+        let fb = bounds(&self.agents[i].footprint());
+        for junction in &mut self.junctions {
+            let inside = boxes_meet(&junction.rect, &fb);
+            junction.crossings.retain_mut(|c| {
+                if c.agent != i {
+                    return true;
+                }
+                c.entered |= inside;
+                !c.entered || inside
+            });
+        }
+    }
+
+    /// Ends every crossing of vehicle `i` (it parks, or leaves the scene).
+    pub(super) fn leave_junctions(&mut self, i: usize) {
+        for junction in &mut self.junctions {
+            junction.crossings.retain(|c| c.agent != i);
+        }
+    }
+
+    /// Ends crossings that vehicle `i` claimed but no longer reaches (it stopped short of them).
+    pub(super) fn drop_unreached(&mut self, i: usize, reached: &[usize]) {
+        for (j, junction) in self.junctions.iter_mut().enumerate() {
+            if !reached.contains(&j) {
+                junction.crossings.retain(|c| c.agent != i || c.entered);
+            }
+        }
+    }
+}

@@ -1,0 +1,114 @@
+//! Pedestrians' walks: from a lot edge or the entrance to a parked car (a driver coming back), from
+//! a car to an edge (a driver who has parked), or across the lot. They walk beside the aisles,
+//! clear of the lanes, cross aisles where their way turns, and keep clear of parked vehicles.
+
+use super::path::Path;
+use super::roads::offset_right;
+use super::world::World;
+use crate::lot::{AISLE_Y, COLUMN_X, Stall};
+use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
+use rand::Rng;
+
+/// Footpaths run this far from the aisle centre lines (less in the narrow west column).
+const WALK_OFFSET: f64 = 2.95;
+const WALK_OFFSET_WEST: f64 = 2.6;
+
+#[derive(Clone, Copy, Debug)]
+pub enum Place {
+    Node(usize),
+    Stall(usize),
+}
+
+/// Just in front of a stall, on its aisle.
+fn in_front(stall: &Stall) -> Point {
+    let m = stall.mouth();
+    [m[0] - stall.heading_in.cos() * 0.5, m[1] - stall.heading_in.sin() * 0.5]
+}
+
+/// A place's point, its centre-line point and the graph nodes it connects to.
+fn attach(world: &World, place: Place) -> (Point, Point, Vec<usize>) {
+    match place {
+        Place::Node(n) => (world.roads.points[n], world.roads.points[n], vec![n]),
+        Place::Stall(s) => {
+            let stall = &world.stalls[s];
+            let edge = world.roads.aisle_edge(stall.aisle, stall.center[0]);
+            (in_front(stall), [stall.center[0], AISLE_Y[stall.aisle]], vec![edge.a, edge.b])
+        }
+    }
+}
+
+/// Where a walk from `place` begins.
+pub fn start_of(world: &World, place: Place) -> Point {
+    attach(world, place).0
+}
+
+/// A walk from `from` to `to`, or none when the graph does not connect them.
+pub fn plan_walk(world: &World, from: Place, to: Place, rng: &mut impl Rng) -> Option<Path> {
+    let (p0, c0, n0) = attach(world, from);
+    let (p1, c1, n1) = attach(world, to);
+    let same_edge = matches!((from, to), (Place::Stall(_), Place::Stall(_))) && n0 == n1;
+    let centre = if same_edge {
+        vec![c0, c1]
+    } else {
+        let jitter: f64 = 0.3;
+        let mut best: Option<(f64, Vec<Point>)> = None;
+        for &a in &n0 {
+            for &b in &n1 {
+                let route = world.roads.route(a, b, true, jitter, rng);
+                if route.is_empty() {
+                    continue;
+                }
+                let mut line = vec![c0];
+                line.extend(route.iter().map(|&n| world.roads.points[n]));
+                line.push(c1);
+                let len = crate::scene::geometry::polyline_length(&line, false);
+                if best.as_ref().is_none_or(|(l, _)| len < *l) {
+                    best = Some((len, line));
+                }
+            }
+        }
+        best?.1
+    };
+    let west = |a: Point, b: Point| (a[0] - COLUMN_X[0]).abs() < 0.5 && (b[0] - COLUMN_X[0]).abs() < 0.5;
+    let mut points = vec![p0];
+    points.extend(offset_right(&centre, |a, b| if west(a, b) { WALK_OFFSET_WEST } else { WALK_OFFSET }));
+    points.push(p1);
+    Some(Path::through(&keep_clear(world, &densify(&points, 0.4)), 0.3))
+}
+
+fn densify(points: &[Point], step: f64) -> Vec<Point> {
+    let mut out = vec![points[0]];
+    for w in points.windows(2) {
+        let n = (crate::scene::geometry::distance(w[0], w[1]) / step).ceil().max(1.0) as usize;
+        out.extend((1..=n).map(|k| {
+            let t = k as f64 / n as f64;
+            [w[0][0] + t * (w[1][0] - w[0][0]), w[0][1] + t * (w[1][1] - w[0][1])]
+        }));
+    }
+    out
+}
+
+/// Moves each point of a walk sideways (up to 2.5 m) out of parked vehicles and curbs.
+fn keep_clear(world: &World, points: &[Point]) -> Vec<Point> {
+    let parked: Vec<[Point; 4]> = world.agents.iter().filter(|a| a.active && a.parked).map(|a| a.footprint()).collect();
+    let blocked = |p: Point| {
+        // Wide enough for a 0.6 m body turned any way.
+        let f = rectangle(p[0], p[1], 0.0, 0.9, 0.9);
+        world.statics.hits(&f) || parked.iter().any(|o| rectangles_overlap(&f, o))
+    };
+    let n = points.len();
+    (0..n)
+        .map(|i| {
+            let p = points[i];
+            let (a, b) = (points[i.saturating_sub(1)], points[(i + 1).min(n - 1)]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let l = dx.hypot(dy).max(1e-9);
+            let normal = [-dy / l, dx / l];
+            (0..=25)
+                .flat_map(|k| [k as f64 * 0.1, -(k as f64) * 0.1])
+                .map(|d| [p[0] + normal[0] * d, p[1] + normal[1] * d])
+                .find(|q| !blocked(*q))
+                .unwrap_or(p)
+        })
+        .collect()
+}

@@ -1,0 +1,84 @@
+//! How a pedestrian moves along its walk each frame: it waits for vehicles about to pass and for
+//! parking manoeuvres, never steps where a vehicle could no longer stop, steps around whoever
+//! stands in its way (to the right first, as people do), and after standing a while steps back.
+
+use super::path::{Path, near};
+use super::statics::bounds;
+use super::world::{DT, Task, World, boxes_meet};
+use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
+
+/// Seconds after which a pedestrian who cannot move at all gives up and leaves the scene.
+const GIVE_UP: f64 = 30.0;
+/// How far a pedestrian steps aside from its walk at most, metres.
+const SIDESTEP: f64 = 2.0;
+
+impl World<'_> {
+    /// One frame of pedestrian `i` along `path`; returns whether the walk goes on.
+    pub(super) fn walk(&mut self, i: usize, path: &Path, speed: f64) -> bool {
+        let (s, offset, size) = (self.agents[i].s, self.agents[i].offset, self.agents[i].size);
+        let place = |s: f64, off: f64| {
+            let p = path.pose(s);
+            let (sn, cs) = p.theta.sin_cos();
+            (p.x - sn * off, p.y + cs * off, p.theta)
+        };
+        let look = place(s + 0.8, offset);
+        let ahead = rectangle(look.0, look.1, look.2, size[0] + 0.3, size[1] + 0.3);
+        let overlaps = |f: &[Point; 4], claims: &[[Point; 4]]| claims.iter().any(|c| near(f, c) && rectangles_overlap(f, c));
+        let vehicles = || self.agents.iter().enumerate().filter(|(j, a)| *j != i && a.active && !a.claim.is_empty());
+        // Already inside a vehicle's claim: do not wait there, get out of it.
+        let me = &self.agents[i];
+        let around = rectangle(me.x, me.y, me.heading, size[0] + 0.4, size[1] + 0.4);
+        let in_claim = vehicles().any(|(_, a)| overlaps(&around, &a.claim));
+        let yield_to = !in_claim && vehicles().any(|(_, a)| overlaps(&ahead, &a.claim));
+        // Where vehicles could not stop in time, less what this pedestrian already stands on
+        // (from which it may still walk away).
+        let body = me.footprint();
+        let keep_out: Vec<[Point; 4]> = vehicles()
+            .flat_map(|(_, a)| a.claim[..a.claim_stop.min(a.claim.len())].iter().copied())
+            .filter(|c| !(near(&body, c) && rectangles_overlap(&body, c)))
+            .collect();
+        // The zone of a vehicle parking or leaving a stall is kept clear while it manoeuvres.
+        let (fb, here) = (bounds(&ahead), bounds(&body));
+        let zone_ahead = self.zones.iter().any(|z| z.alive && z.started && boxes_meet(&z.rect, &fb));
+        let inside_zone = self.zones.iter().any(|z| z.alive && z.started && boxes_meet(&z.rect, &here));
+        if yield_to || (zone_ahead && !inside_zone) {
+            self.stand(i);
+            return true;
+        }
+        let v_new = (self.agents[i].v + 2.0 * DT).min(speed);
+        let s_new = (s + v_new * DT).min(path.length());
+        let toward_path = if offset.abs() < 0.03 { 0.0 } else { offset - 0.03 * offset.signum() };
+        let side = if offset == 0.0 { -1.0 } else { offset.signum() };
+        let back = if self.agents[i].stuck > 2.0 { (s - 0.04).max(0.0) } else { s };
+        let candidates = [(s_new, toward_path), (s_new, offset), (s, offset + 0.05 * side), (s, offset - 0.05 * side), (back, offset)];
+        let free = candidates.into_iter().filter(|(_, o)| o.abs() <= SIDESTEP).find(|&(at, o)| {
+            let (x, y, h) = place(at, o);
+            let f = rectangle(x, y, h, size[0], size[1]);
+            !self.collides(i, &f, true) && !overlaps(&f, &keep_out)
+        });
+        let Some((s_new, o)) = free else {
+            self.stand(i);
+            self.agents[i].stuck += DT;
+            if self.agents[i].stuck > GIVE_UP {
+                // Hemmed in for good: this pedestrian leaves the scene.
+                self.agents[i].tasks.clear();
+                self.agents[i].tasks.push_back(Task::Leave);
+                self.gave_up += 1;
+                return false;
+            }
+            return true;
+        };
+        let moved = s_new > s;
+        let a = &mut self.agents[i];
+        a.stuck = if moved { 0.0 } else { a.stuck + DT };
+        let (x, y, h) = place(s_new, o);
+        let step = (x - a.x).hypot(y - a.y) / DT;
+        a.accel = [0.0, (step - a.speed) / DT];
+        (a.x, a.y, a.heading, a.speed, a.s, a.v, a.offset) = (x, y, h, step, s_new, if moved { v_new } else { 0.0 }, o);
+        let done = s_new >= path.length();
+        if done {
+            a.s = 0.0;
+        }
+        !done
+    }
+}
