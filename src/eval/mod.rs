@@ -1,6 +1,19 @@
-//! Scoring predictors: the metric accumulators, the paper's tables and the shared progress bar.
+//! Scoring predictors: the metric accumulators ([`metrics`]), the evaluation of a predictor over
+//! a split ([`evaluate`]) and the paper's tables ([`report`]).
 
-/// A progress bar with counts, rate and ETA (hidden when `len` is 0).
+pub mod metrics;
+pub mod report;
+
+use crate::predict::Predictor;
+use crate::sample::{SampleSet, SplitName, bucket_of};
+use crate::scene::Class;
+use crate::{Error, Result};
+use metrics::{Accumulator, score};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::io::Write;
+
+/// A progress bar with counts, rate and ETA.
 pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
     let bar = indicatif::ProgressBar::new(len);
     let style = indicatif::ProgressStyle::with_template("{msg:>12} [{bar:30}] {pos}/{len} {per_sec} ETA {eta}")
@@ -9,4 +22,158 @@ pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
     bar.set_style(style);
     bar.set_message(what.to_string());
     bar
+}
+
+/// The groups the tables report: the paper's classes and all agents together.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Group {
+    Vehicle,
+    Pedestrian,
+    Cyclist,
+    All,
+}
+
+impl Group {
+    fn of(class: Class) -> Option<Group> {
+        match class {
+            Class::Vehicle => Some(Group::Vehicle),
+            Class::Pedestrian => Some(Group::Pedestrian),
+            Class::Cyclist => Some(Group::Cyclist),
+            Class::Other => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Group::Vehicle => "vehicle",
+            Group::Pedestrian => "pedestrian",
+            Group::Cyclist => "cyclist",
+            Group::All => "all",
+        }
+    }
+}
+
+/// Accumulated scores of one predictor on one split: overall, and per agent-count bucket.
+#[derive(Clone, Debug, Default)]
+pub struct Evaluation {
+    pub groups: BTreeMap<Group, Accumulator>,
+    pub buckets: BTreeMap<usize, BTreeMap<Group, Accumulator>>,
+    pub bucket_samples: BTreeMap<usize, usize>,
+    pub samples: usize,
+    /// Agents whose future is not wholly known (not scored).
+    pub unscored: usize,
+}
+
+impl Evaluation {
+    fn merge(mut self, o: Evaluation) -> Evaluation {
+        for (g, a) in o.groups {
+            self.groups.entry(g).or_default().merge(&a);
+        }
+        for (b, groups) in o.buckets {
+            let mine = self.buckets.entry(b).or_default();
+            for (g, a) in groups {
+                mine.entry(g).or_default().merge(&a);
+            }
+        }
+        for (b, n) in o.bucket_samples {
+            *self.bucket_samples.entry(b).or_default() += n;
+        }
+        self.samples += o.samples;
+        self.unscored += o.unscored;
+        self
+    }
+}
+
+/// One line of `--dump`: a scored agent with its truth and predictions in world coordinates.
+#[derive(Serialize)]
+struct DumpLine<'a> {
+    predictor: &'a str,
+    sample: usize,
+    recording: &'a str,
+    frame: u32,
+    agent: u32,
+    class: &'static str,
+    truth: Vec<[f64; 2]>,
+    modes: Vec<Vec<[f64; 2]>>,
+    probabilities: &'a [f32],
+}
+
+/// Scores `predictor` on the samples of `split` (in parallel, with a progress bar); with `dump`,
+/// writes one JSON line per scored agent.
+pub fn evaluate(
+    set: &SampleSet,
+    predictor: &dyn Predictor,
+    split: SplitName,
+    dump: Option<&mut dyn Write>,
+) -> Result<Evaluation> {
+    use rayon::prelude::*;
+    let chosen: Vec<(usize, &crate::sample::Sample)> = set
+        .samples
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| set.split.contains(split, &set.recordings[s.recording as usize].name))
+        .collect();
+    if chosen.is_empty() {
+        return Err(Error::Invalid(format!(
+            "the {split:?} split holds no samples (recordings: train {:?}, val {:?})",
+            set.split.train, set.split.val
+        )));
+    }
+    let name = predictor.name();
+    let want_dump = dump.is_some();
+    let bar = progress(chosen.len() as u64, &name);
+    let (evaluation, lines) = chosen
+        .par_iter()
+        .map(|&(index, sample)| {
+            let mut e = Evaluation { samples: 1, ..Default::default() };
+            let bucket = bucket_of(sample.agents.len());
+            *e.bucket_samples.entry(bucket).or_default() += 1;
+            let mut lines = Vec::new();
+            for (agent, pred) in sample.agents.iter().zip(predictor.predict(set, sample)) {
+                let Some(group) = Group::of(agent.agent_type.class()) else {
+                    continue;
+                };
+                let s = agent.scored().then(|| score(&pred.modes, &agent.future)).flatten();
+                let Some(s) = s else {
+                    e.unscored += 1;
+                    continue;
+                };
+                for g in [group, Group::All] {
+                    e.groups.entry(g).or_default().add(&s);
+                    e.buckets.entry(bucket).or_default().entry(g).or_default().add(&s);
+                }
+                if want_dump {
+                    let world = |p: &[f32; 2]| sample.ego.to_world([p[0] as f64, p[1] as f64]);
+                    let line = DumpLine {
+                        predictor: &name,
+                        sample: index,
+                        recording: &set.recordings[sample.recording as usize].name,
+                        frame: sample.frame,
+                        agent: agent.track,
+                        class: group.name(),
+                        truth: agent.future.iter().map(world).collect(),
+                        modes: pred.modes.iter().map(|m| m.iter().map(world).collect()).collect(),
+                        probabilities: &pred.probabilities,
+                    };
+                    lines.push(serde_json::to_string(&line).expect("dump lines serialise"));
+                }
+            }
+            bar.inc(1);
+            (e, lines)
+        })
+        .reduce(
+            || (Evaluation::default(), Vec::new()),
+            |(a, mut la), (b, lb)| {
+                la.extend(lb);
+                (a.merge(b), la)
+            },
+        );
+    bar.finish_and_clear();
+    if let Some(out) = dump {
+        for line in lines {
+            writeln!(out, "{line}").map_err(|e| Error::Invalid(format!("writing the dump: {e}")))?;
+        }
+    }
+    Ok(evaluation)
 }

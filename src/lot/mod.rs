@@ -93,7 +93,16 @@ pub fn stalls() -> Vec<Stall> {
             let (aisle, heading_in) = if opens_up { (up_aisle, -FRAC_PI_2) } else { (down_aisle, FRAC_PI_2) };
             for col in 0..area.cols {
                 let cx = area.x[0] + (col as f64 + 0.5) * width;
-                out.push(Stall { area: area.name, row, col, center: [cx, (top + bottom) / 2.0], heading_in, width, depth, aisle });
+                out.push(Stall {
+                    area: area.name,
+                    row,
+                    col,
+                    center: [cx, (top + bottom) / 2.0],
+                    heading_in,
+                    width,
+                    depth,
+                    aisle,
+                });
             }
         }
     }
@@ -167,7 +176,11 @@ mod tests {
         assert_eq!(stalls.len(), 364);
         for s in &stalls {
             let mouth = s.mouth();
-            assert!((mouth[1] - AISLE_Y[s.aisle]).abs() < 4.0, "{s:?} opens {} m from its aisle", (mouth[1] - AISLE_Y[s.aisle]).abs());
+            assert!(
+                (mouth[1] - AISLE_Y[s.aisle]).abs() < 4.0,
+                "{s:?} opens {} m from its aisle",
+                (mouth[1] - AISLE_Y[s.aisle]).abs()
+            );
         }
         let a = stalls.iter().find(|s| s.area == 'A').unwrap();
         assert_eq!((a.aisle, a.heading_in), (0, FRAC_PI_2));

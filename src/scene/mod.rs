@@ -95,6 +95,25 @@ pub struct State {
     pub accel: [f64; 2],
 }
 
+/// Gives each speed (taken as absolute) the sign of the motion, as DLP files require: negative
+/// when the displacement from the previous frame points against the previous heading; the
+/// first state looks at the next frame instead. Standing still counts as forward.
+pub fn sign_speeds(states: &mut [State]) {
+    let backwards = |from: &State, to: &State| {
+        let (s, c) = from.heading.sin_cos();
+        (to.x - from.x) * c + (to.y - from.y) * s < 0.0
+    };
+    let signs: Vec<bool> = (0..states.len())
+        .map(|i| match i {
+            0 => states.len() > 1 && backwards(&states[0], &states[1]),
+            _ => backwards(&states[i - 1], &states[i]),
+        })
+        .collect();
+    for (s, reversing) in states.iter_mut().zip(signs) {
+        s.speed = if reversing { -s.speed.abs() } else { s.speed.abs() };
+    }
+}
+
 /// One agent's track: its states on consecutive frames from `first_frame`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Track {
@@ -161,7 +180,8 @@ impl Map {
 
     /// The map plus every obstacle as a closed hard outline.
     pub fn with_obstacles(mut self, obstacles: &[Obstacle]) -> Map {
-        let outlines = obstacles.iter().map(|o| Polyline { constraint: Constraint::Hard, closed: true, points: o.outline().to_vec() });
+        let outlines =
+            obstacles.iter().map(|o| Polyline { constraint: Constraint::Hard, closed: true, points: o.outline().to_vec() });
         self.polylines.extend(outlines);
         self
     }

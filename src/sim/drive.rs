@@ -21,7 +21,8 @@ const PATIENCE: f64 = 3.0;
 
 impl World<'_> {
     /// One frame of vehicle `i` along `path`; returns whether the path is still being followed.
-    pub(super) fn drive(&mut self, i: usize, path: &Path, vmax: f64) -> bool {
+    /// With `stop_at_end` false the vehicle drives off the path's end (out of the scene).
+    pub(super) fn drive(&mut self, i: usize, path: &Path, vmax: f64, stop_at_end: bool) -> bool {
         let (s, v, size) = (self.agents[i].s, self.agents[i].v, self.agents[i].size);
         let length = path.length();
         let ahead = v * v / (2.0 * BRAKE) + 2.5;
@@ -30,7 +31,9 @@ impl World<'_> {
         if curvature > 1e-6 {
             target = target.min((LATERAL / curvature).sqrt());
         }
-        target = target.min((2.0 * BRAKE * (length - s)).sqrt());
+        if stop_at_end {
+            target = target.min((2.0 * BRAKE * (length - s)).sqrt());
+        }
         let creep = self.agents[i].stuck > PATIENCE;
         if creep {
             target = target.min(CREEP);
@@ -41,10 +44,16 @@ impl World<'_> {
         }
         // Patience runs out only with pedestrians; other holdups resolve themselves.
         let by_pedestrians = block.is_none_or(|(_, ped)| ped);
-        let a = ((target - v) / 0.6).clamp(-MAX_BRAKE, MAX_ACCEL);
+        // Brake onto the speed profile at once (it never asks for more than BRAKE, unless
+        // something appears close ahead); speed up gently.
+        let a = if target < v { ((target - v) / DT).max(-MAX_BRAKE) } else { ((target - v) / 0.6).min(MAX_ACCEL) };
         let mut v_new = (v + a * DT).max(0.0);
+        if !stop_at_end && s + v_new * DT >= length {
+            // Off the end: gone before this frame (the caller leaves at once).
+            return false;
+        }
         let mut s_new = (s + v_new * DT).min(length);
-        if length - s_new < 0.03 && v_new < 0.25 {
+        if stop_at_end && length - s_new < 0.03 && v_new < 0.25 {
             (s_new, v_new) = (length, 0.0);
         }
         let p = path.pose(s_new);
@@ -82,7 +91,7 @@ impl World<'_> {
         agent.claim_stop = ((stop / reach.max(1e-9)) * steps as f64).ceil() as usize + 1;
         (agent.x, agent.y, agent.heading, agent.speed, agent.s, agent.v) = (p.x, p.y, heading, sign * v_new, s_new, v_new);
         self.update_crossings(i);
-        let done = s_new >= length && v_new == 0.0;
+        let done = s_new >= length && (v_new == 0.0 || !stop_at_end);
         if done {
             self.agents[i].s = 0.0;
         }
@@ -135,13 +144,18 @@ impl World<'_> {
             let other_zone = self.zones.iter().enumerate().any(|(k, z)| {
                 z.alive && z.holder != i && (z.started || k < mine) && boxes_meet(&z.rect, &fb) && !boxes_meet(&z.rect, &here)
             });
-            let hit = nearby.iter().filter(|(o, _)| near(&f, o) && rectangles_overlap(&f, o)).map(|(_, ped)| *ped).reduce(|a, b| a && b);
+            let hit = nearby
+                .iter()
+                .filter(|(o, _)| near(&f, o) && rectangles_overlap(&f, o))
+                .map(|(_, ped)| *ped)
+                .reduce(|a, b| a && b);
             let crossing = self.junctions.iter().any(|j| j.swept(&f, i));
             if other_zone || crossing || hit.is_some() {
                 blocked = Some((d, !other_zone && !crossing && hit == Some(true)));
                 break;
             }
-            let at_junctions: Vec<usize> = (0..self.junctions.len()).filter(|&j| boxes_meet(&self.junctions[j].rect, &fb)).collect();
+            let at_junctions: Vec<usize> =
+                (0..self.junctions.len()).filter(|&j| boxes_meet(&self.junctions[j].rect, &fb)).collect();
             if !manoeuvring && !at_junctions.iter().all(|&j| reached.contains(&j) || self.try_cross(i, j, path, s + d)) {
                 blocked = Some((d, false));
                 break;
@@ -150,14 +164,6 @@ impl World<'_> {
             d += 0.25;
         }
         self.drop_unreached(i, &reached);
-        let trace = std::env::var("SIM_TRACE").ok().and_then(|v| v.parse::<usize>().ok()) == Some(i) && self.frame % 50 == 0;
-        if (trace || std::env::var("SIM_DEBUG").is_ok() && self.frame == 10590) && blocked.is_some() {
-            let d = blocked.map_or(0.0, |b| b.0);
-            let q = path.pose(s + d);
-            let f = rectangle(q.x + 0.3 * q.theta.cos(), q.y + 0.3 * q.theta.sin(), path.heading(s + d), size[0], size[1]);
-            let who: Vec<String> = self.agents.iter().enumerate().filter(|(j, a)| *j != i && a.active && rectangles_overlap(&f, &a.footprint())).map(|(j, a)| format!("{j} {:?}", a.role)).collect();
-            eprintln!("  {i} f{} stuck {:.1} creep {creep} blocked at {d:.2} by {who:?} swept {} zones {:?} junctions {:?}", self.frame, self.agents[i].stuck, self.junctions.iter().any(|j| j.swept(&f, i)), self.zones.iter().filter(|z| z.alive && boxes_meet(&z.rect, &bounds(&f))).map(|z| z.holder).collect::<Vec<_>>(), (0..self.junctions.len()).filter(|&j| boxes_meet(&self.junctions[j].rect, &bounds(&f))).collect::<Vec<_>>());
-        }
         blocked
     }
 }

@@ -25,10 +25,6 @@ impl Junction {
         Junction { rect, crossings: Vec::new() }
     }
 
-    pub fn debug(&self) -> Vec<(usize, bool)> {
-        self.crossings.iter().map(|c| (c.agent, c.entered)).collect()
-    }
-
     /// Whether `agent` is in the middle of crossing here.
     pub fn inside(&self, agent: usize) -> bool {
         self.crossings.iter().any(|c| c.agent == agent && c.entered)
@@ -95,7 +91,12 @@ impl World<'_> {
             return false;
         }
         let in_the_way = self.agents.iter().enumerate().any(|(k, a)| {
-            k != i && a.active && !a.parked && a.role == Role::Vehicle && !junction.crossed_by(k) && sweeps_meet(&[a.footprint()], &sweep)
+            k != i
+                && a.active
+                && !a.parked
+                && a.role == Role::Vehicle
+                && !junction.crossed_by(k)
+                && sweeps_meet(&[a.footprint()], &sweep)
         });
         if in_the_way || !self.exit_clear(i, path, exit) {
             return false;

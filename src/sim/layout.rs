@@ -22,7 +22,8 @@ impl Layout {
     /// The parked vehicles of DJI_0012; a stall is taken when one of them covers part of it.
     pub fn dji_0012(stalls: &[Stall]) -> Layout {
         let obstacles = lot::dji_0012_obstacles();
-        let taken = stalls.iter().map(|s| obstacles.iter().any(|o| rectangles_overlap(&o.outline(), &stall_outline(s, 0.4)))).collect();
+        let taken =
+            stalls.iter().map(|s| obstacles.iter().any(|o| rectangles_overlap(&o.outline(), &stall_outline(s, 0.4)))).collect();
         Layout { obstacles, taken }
     }
 
@@ -51,7 +52,8 @@ impl Layout {
 /// A vehicle type and [length, width] that fit stall `s`, in the mix of DJI_0012 (mostly cars).
 pub fn vehicle_type_and_size(s: &Stall, rng: &mut impl Rng) -> (AgentType, [f64; 2]) {
     let medium = rng.random::<f64>() < 0.05;
-    let (t, l, w): (AgentType, f64, f64) = if medium { (AgentType::MediumVehicle, 5.3, 2.2) } else { (AgentType::Car, 4.6, 1.95) };
+    let (t, l, w): (AgentType, f64, f64) =
+        if medium { (AgentType::MediumVehicle, 5.3, 2.2) } else { (AgentType::Car, 4.6, 1.95) };
     let length = Normal::new(l, 0.25).expect("valid normal").sample(rng).clamp(3.9, s.depth - 0.1);
     let width = Normal::new(w, 0.1).expect("valid normal").sample(rng).clamp(1.7, s.width - 0.45);
     (t, [length, width])

@@ -12,25 +12,26 @@ mod layout;
 mod path;
 mod pedestrian;
 mod roads;
+mod spawn;
 mod statics;
 mod vehicle;
 mod walk;
 mod world;
 
 use crate::lot::{self, ENTRANCE_X};
-use crate::scene::{AgentType, Recording, Track};
+use crate::scene::{Recording, Track};
 use crate::{Error, Result};
+use junction::Junction;
 use layout::Layout;
-use path::Pose;
 use pedestrian::Place;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Exp};
 use roads::Roads;
 use serde::{Deserialize, Serialize};
+use spawn::{Spawned, Walk, gate_clear, handle, next_exit, park_departing, random_exit, spawn_arrival, spawn_walker};
 use std::path::Path as FsPath;
-use junction::Junction;
-use world::{Agent, Event, Role, Task, World};
+use world::{Task, World};
 
 pub use world::DT;
 
@@ -46,12 +47,24 @@ pub struct SimConfig {
     pub departures_per_min: f64,
     /// Pedestrians who cross the lot without a car, per minute.
     pub walkers_per_min: f64,
+    /// Each recording's pedestrian rate is scaled by b = exp(u · spread), u uniform in [−1, 1],
+    /// its vehicle rates by b^0.35: some recordings are much busier than others.
+    pub spread: f64,
 }
 
 impl Default for SimConfig {
     fn default() -> SimConfig {
         // 10,596 frames a recording: 30 of them make the real set's 317,873 frames (± 7).
-        SimConfig { recordings: 30, minutes: 10_596.0 / 25.0 / 60.0, seed: 2026, warmup_s: 120.0, arrivals_per_min: 3.5, departures_per_min: 3.5, walkers_per_min: 9.0 }
+        SimConfig {
+            recordings: 30,
+            minutes: 10_596.0 / 25.0 / 60.0,
+            seed: 2026,
+            warmup_s: 120.0,
+            arrivals_per_min: 2.3,
+            departures_per_min: 1.1,
+            walkers_per_min: 8.5,
+            spread: 2.2,
+        }
     }
 }
 
@@ -121,9 +134,12 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
         gave_up: 0,
     };
     let mut stats = SimStats::default();
-    park_departing(&mut world, cfg.departures_per_min * horizon / 60.0, horizon, &mut rng);
-    let arrivals = poisson_times(cfg.arrivals_per_min, horizon, &mut rng);
-    let walkers = poisson_times(cfg.walkers_per_min, horizon, &mut rng);
+    // Some recordings are busier than others, as at different times of day.
+    let busy = (rng.random_range(-1.0..=1.0) * cfg.spread).exp();
+    let cars = busy.powf(0.35);
+    park_departing(&mut world, cars * cfg.departures_per_min * horizon / 60.0, horizon, &mut rng);
+    let arrivals = poisson_times(cars * cfg.arrivals_per_min, horizon, &mut rng);
+    let walkers = poisson_times(busy * cfg.walkers_per_min, horizon, &mut rng);
     let (mut next_arrival, mut next_walker) = (0, 0);
     let mut events = Vec::new();
     // Walks whose start was occupied: tried again every frame.
@@ -131,12 +147,6 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
     for f in 0..frames + warmup {
         let t = f as f64 * DT;
         // An arrival waits at the gate while the entrance road is busy.
-        if std::env::var("SIM_DEBUG").is_ok() && f % 500 == 0 && arrivals.get(next_arrival).is_some_and(|&a| a <= t) && !gate_clear(&world) {
-            let gate = world.roads.points[world.roads.gate];
-            let lane = [gate[0] - vehicle::LANE_OFFSET, gate[1] - 2.0];
-            let who: Vec<String> = world.agents.iter().enumerate().filter(|(_, a)| a.active && (a.x - lane[0]).hypot(a.y - lane[1]) < 8.0).map(|(i, a)| format!("{i} {:?} ({:.1},{:.1}) v {:.2}", a.role, a.x, a.y, a.speed)).collect();
-            eprintln!("gate blocked f{f} by {who:?}");
-        }
         if arrivals.get(next_arrival).is_some_and(|&a| a <= t) && gate_clear(&world) {
             next_arrival += 1;
             match spawn_arrival(&mut world, &mut rng) {
@@ -146,7 +156,9 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
         }
         if walkers.get(next_walker).is_some_and(|&w| w <= t) {
             next_walker += 1;
-            let (a, b) = (random_exit(&world, &mut rng), random_exit(&world, &mut rng));
+            let a = random_exit(&world, &mut rng);
+            // Most of them only pass along a corner of the lot, to the next edge.
+            let b = if rng.random::<f64>() < 0.7 { next_exit(&world, a) } else { random_exit(&world, &mut rng) };
             if a != b {
                 waiting.push(Walk { from: Place::Node(a), to: Place::Node(b), car: None });
             }
@@ -171,22 +183,26 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
         });
     }
     (stats.hard_stops, stats.gave_up) = (world.hard_stops, world.gave_up);
-    stats.stalled_at_end = world.agents.iter().filter(|a| a.active && a.speed == 0.0 && matches!(a.tasks.front(), Some(Task::Follow(..)))).count();
-    if std::env::var("SIM_DEBUG").is_ok() {
-        for (k, j) in world.junctions.iter().enumerate() {
-            eprintln!("junction {k} {:?} crossings {:?}", j.rect, j.debug());
-        }
-        for (i, a) in world.agents.iter().enumerate().filter(|(i, a)| a.active && (*i == 3 || a.speed.abs() < 0.01 && !a.parked)) {
-            let task = a.tasks.front().map(|t| match t { Task::Follow(..) => "follow".to_string(), t => format!("{t:?}").chars().take(40).collect() });
-            eprintln!("{i} {:?} ({:.1},{:.1}) h {:.2} stuck {:.1} {:?}", a.role, a.x, a.y, a.heading, a.stuck, task);
-        }
-    }
+    stats.stalled_at_end =
+        world.agents.iter().filter(|a| a.active && a.speed == 0.0 && matches!(a.tasks.front(), Some(Task::Follow(..)))).count();
     let tracks = world
         .agents
         .into_iter()
-        .filter_map(|a| Some(Track { agent_type: a.agent_type, size: a.size, first_frame: a.first_frame?, states: a.states }))
+        .filter_map(|mut a| {
+            // The sign of speed follows the motion, by the rule the DLP reader recovers it with
+            // (a pedestrian stepping back moves backwards).
+            crate::scene::sign_speeds(&mut a.states);
+            Some(Track { agent_type: a.agent_type, size: a.size, first_frame: a.first_frame?, states: a.states })
+        })
         .collect();
-    let start_time = format!("2020-{:02}-{:02} {:02}:{:02}:{:02}", rng.random_range(6..11), rng.random_range(1..29), rng.random_range(8..18), rng.random_range(0..60), rng.random_range(0..60));
+    let start_time = format!(
+        "2020-{:02}-{:02} {:02}:{:02}:{:02}",
+        rng.random_range(6..11),
+        rng.random_range(1..29),
+        rng.random_range(8..18),
+        rng.random_range(0..60),
+        rng.random_range(0..60)
+    );
     let recording = Recording {
         name: recording_name(index),
         start_time,
@@ -215,7 +231,9 @@ fn junctions() -> Vec<Junction> {
 }
 
 fn poisson_times(per_min: f64, horizon: f64, rng: &mut impl Rng) -> Vec<f64> {
-    let Ok(gap) = Exp::new(per_min / 60.0) else { return Vec::new() };
+    let Ok(gap) = Exp::new(per_min / 60.0) else {
+        return Vec::new();
+    };
     let mut t = gap.sample(rng);
     let mut out = Vec::new();
     while t < horizon {
@@ -223,137 +241,4 @@ fn poisson_times(per_min: f64, horizon: f64, rng: &mut impl Rng) -> Vec<f64> {
         t += gap.sample(rng);
     }
     out
-}
-
-/// Vehicles parked at the start whose drivers come back at random times and drive off.
-fn park_departing(world: &mut World, count: f64, horizon: f64, rng: &mut impl Rng) {
-    for _ in 0..count.round() as usize {
-        let free: Vec<usize> = (0..world.stalls.len()).filter(|&s| !world.stall_taken[s]).collect();
-        if free.is_empty() {
-            return;
-        }
-        let s = free[rng.random_range(0..free.len())];
-        let stall = &world.stalls[s];
-        let (agent_type, size) = layout::vehicle_type_and_size(stall, rng);
-        let heading = stall.heading_in + if rng.random::<f64>() < 0.3 { std::f64::consts::PI } else { 0.0 };
-        let pose = Pose { x: stall.center[0], y: stall.center[1], theta: heading };
-        let tasks = vec![Task::Wait(rng.random_range(0.0..horizon - 30.0)), Task::CallDriver, Task::WaitForDriver, Task::Wait(rng.random_range(2.0..5.0)), Task::Depart(0)];
-        let mut agent = Agent::new(Role::Vehicle, agent_type, size, pose, rng.random_range(2.5..4.5), tasks);
-        (agent.stall, agent.parked) = (Some(s), true);
-        world.stall_taken[s] = true;
-        world.agents.push(agent);
-    }
-}
-
-/// Whether a vehicle can enter at the gate: no vehicle near it, nobody on the entry lane.
-fn gate_clear(world: &World) -> bool {
-    let gate = world.roads.points[world.roads.gate];
-    let lane = [gate[0] - vehicle::LANE_OFFSET, gate[1] - 2.0];
-    world.agents.iter().filter(|a| a.active).all(|a| {
-        let reach = if a.role == Role::Vehicle { 8.0 } else { 3.5 };
-        (a.x - lane[0]).hypot(a.y - lane[1]) > reach
-    })
-}
-
-fn spawn_arrival(world: &mut World, rng: &mut impl Rng) -> bool {
-    let gate = world.roads.gate;
-    let start = vehicle::Start { point: world.roads.points[gate], next: gate, edge: None };
-    let probe = &world.stalls[0];
-    let (agent_type, size) = layout::vehicle_type_and_size(probe, rng);
-    let Some((stall, tasks)) = vehicle::plan_arrival(world, &start, size, rng) else { return false };
-    let Some(Task::Follow(lane, _)) = tasks.first() else { return false };
-    let p = lane.pose(0.0);
-    let mut agent = Agent::new(Role::Vehicle, agent_type, size, Pose { theta: lane.heading(0.0), ..p }, rng.random_range(2.5..4.5), tasks);
-    agent.stall = Some(stall);
-    world.stall_taken[stall] = true;
-    world.agents.push(agent);
-    true
-}
-
-/// A pedestrian's walk from `from` to `to`, who tells vehicle `car` on arrival.
-struct Walk {
-    from: Place,
-    to: Place,
-    car: Option<usize>,
-}
-
-enum Spawned {
-    Yes,
-    /// The start is occupied.
-    NotYet,
-    /// There is no way.
-    Never,
-}
-
-/// Places the pedestrian of `w` (pausing once on the way now and then) when its start is free.
-fn spawn_walker(world: &mut World, w: &Walk, rng: &mut impl Rng) -> Spawned {
-    let side = rng.random_range(0.45..0.6);
-    let start = pedestrian::start_of(world, w.from);
-    if !world.clear_for(&crate::scene::geometry::rectangle(start[0], start[1], 0.0, side, side), 0.3) {
-        return Spawned::NotYet;
-    }
-    let Some(walk) = pedestrian::plan_walk(world, w.from, w.to, rng) else { return Spawned::Never };
-    let speed = rng.random_range(1.0..1.5);
-    let mut tasks = Vec::new();
-    if rng.random::<f64>() < 0.25 && walk.length() > 6.0 {
-        let at = rng.random_range(2.0..walk.length() - 2.0);
-        tasks.extend([Task::Follow(walk.head(at), speed), Task::Wait(rng.random_range(1.5..6.0)), Task::Follow(walk.tail(at), speed)]);
-    } else {
-        tasks.push(Task::Follow(walk.clone(), speed));
-    }
-    tasks.extend(w.car.map(Task::Notify));
-    tasks.push(Task::Leave);
-    let p = walk.pose(0.0);
-    world.agents.push(Agent::new(Role::Pedestrian, AgentType::Pedestrian, [side, side], p, speed, tasks));
-    Spawned::Yes
-}
-
-fn random_exit(world: &World, rng: &mut impl Rng) -> usize {
-    // A fifth of the pedestrians come and go through the entrance, the others over the lot's edges.
-    let exits = &world.roads.edge_exits;
-    if rng.random::<f64>() < 0.2 { world.roads.gate } else { exits[rng.random_range(1..exits.len())] }
-}
-
-fn handle(world: &mut World, event: Event, stats: &mut SimStats, waiting: &mut Vec<Walk>, rng: &mut impl Rng) {
-    match event {
-        Event::DriverOut { car } => {
-            if let Some(s) = world.agents[car].stall {
-                waiting.push(Walk { from: Place::Stall(s), to: Place::Node(random_exit(world, rng)), car: None });
-            }
-        }
-        Event::DriverIn { car } => match world.agents[car].stall {
-            Some(s) => waiting.push(Walk { from: Place::Node(random_exit(world, rng)), to: Place::Stall(s), car: Some(car) }),
-            None => world.agents[car].tasks.retain(|t| !matches!(t, Task::WaitForDriver)),
-        },
-        Event::Replan { car } => {
-            let plan = vehicle::start_of(world, car).and_then(|start| vehicle::plan_arrival(world, &start, world.agents[car].size, rng));
-            match plan {
-                Some((stall, tasks)) => {
-                    if let Some(old) = world.agents[car].stall.replace(stall) {
-                        world.stall_taken[old] = false;
-                    }
-                    world.stall_taken[stall] = true;
-                    world.agents[car].tasks = tasks.into();
-                }
-                None => world.agents[car].tasks.extend([Task::Wait(5.0), Task::Replan]),
-            }
-        }
-        Event::Depart { car, tries } => match vehicle::plan_departure(world, car, rng) {
-            Some(tasks) => {
-                stats.departures += 1;
-                world.agents[car].tasks = tasks.into();
-            }
-            None if tries < 20 => world.agents[car].tasks.extend([Task::Wait(15.0), Task::Depart(tries + 1)]),
-            None => world.agents[car].tasks.push_back(Task::Wait(f64::INFINITY)),
-        },
-    }
-}
-
-#[cfg(test)]
-mod debug {
-    #[test]
-    fn whats_blocking() {
-        let cfg = super::SimConfig { recordings: 1, minutes: 7.064, ..Default::default() };
-        let _ = super::simulate_recording(&cfg, 0);
-    }
 }

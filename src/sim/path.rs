@@ -42,11 +42,7 @@ fn advance(p: Pose, curvature: f64, ds: f64) -> Pose {
         return Pose { x: p.x + ds * p.theta.cos(), y: p.y + ds * p.theta.sin(), theta: p.theta };
     }
     let theta = p.theta + curvature * ds;
-    Pose {
-        x: p.x + (theta.sin() - p.theta.sin()) / curvature,
-        y: p.y + (p.theta.cos() - theta.cos()) / curvature,
-        theta,
-    }
+    Pose { x: p.x + (theta.sin() - p.theta.sin()) / curvature, y: p.y + (p.theta.cos() - theta.cos()) / curvature, theta }
 }
 
 impl Path {
@@ -201,7 +197,11 @@ mod tests {
 
     #[test]
     fn a_quarter_circle_ends_where_geometry_says() {
-        let p = Path::from_pieces(Pose { x: 0.0, y: 0.0, theta: 0.0 }, &[Piece { length: 5.0 * std::f64::consts::FRAC_PI_2, curvature: 0.2 }], false);
+        let p = Path::from_pieces(
+            Pose { x: 0.0, y: 0.0, theta: 0.0 },
+            &[Piece { length: 5.0 * std::f64::consts::FRAC_PI_2, curvature: 0.2 }],
+            false,
+        );
         let end = p.pose(p.length());
         assert!((end.x - 5.0).abs() < 1e-9 && (end.y - 5.0).abs() < 1e-9);
     }

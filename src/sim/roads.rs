@@ -133,7 +133,11 @@ pub fn offset_right(points: &[Point], offset: impl Fn(Point, Point) -> f64) -> V
                 (Some((n1, o1)), Some((n2, o2))) => {
                     // Solve n1·v = o1, n2·v = o2; parallel segments keep the first offset.
                     let det = n1[0] * n2[1] - n1[1] * n2[0];
-                    if det.abs() < 1e-6 { [n1[0] * o1, n1[1] * o1] } else { [(o1 * n2[1] - n1[1] * o2) / det, (n1[0] * o2 - o1 * n2[0]) / det] }
+                    if det.abs() < 1e-6 {
+                        [n1[0] * o1, n1[1] * o1]
+                    } else {
+                        [(o1 * n2[1] - n1[1] * o2) / det, (n1[0] * o2 - o1 * n2[0]) / det]
+                    }
                 }
                 (Some((n, o)), None) | (None, Some((n, o))) => [n[0] * o, n[1] * o],
                 (None, None) => [0.0, 0.0],

@@ -2,8 +2,8 @@
 //! coarse grid, so that collision queries look only at nearby outlines.
 
 use crate::lot::{ENTRANCE_GAP, SIZE};
-use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
 use crate::scene::Obstacle;
+use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
 
 const CELL: f64 = 5.0;
 

@@ -106,15 +106,24 @@ pub fn plan_arrival(world: &World, from: &Start, size: [f64; 2], rng: &mut impl 
         options.shuffle(rng);
         options.sort_by_key(|o| o.2 != reverse_first);
         for (phi, radius, reverse_in) in options {
-            let Some((point, path)) = manoeuvre(stall, phi, radius, reverse_in) else { continue };
+            let Some((point, path)) = manoeuvre(stall, phi, radius, reverse_in) else {
+                continue;
+            };
             if !(crate::lot::COLUMN_X[0]..=crate::lot::SIZE[0]).contains(&point[0]) {
                 continue;
             }
             let edge = world.roads.aisle_edge(stall.aisle, point[0].min(crate::lot::AISLE_EAST_END));
-            let Some(centre) = centre_line(world, from, edge, point, phi, rng) else { continue };
-            let Some(lane) = lane_path(&centre) else { continue };
+            let Some(centre) = centre_line(world, from, edge, point, phi, rng) else {
+                continue;
+            };
+            let Some(lane) = lane_path(&centre) else {
+                continue;
+            };
             let zone = zone_of(&path, size);
-            if world.in_junction(&zone) || world.parked_in_the_way(usize::MAX, &path, grow(size)) || world.parked_in_the_way(usize::MAX, &lane, size) {
+            if world.in_junction(&zone)
+                || world.parked_in_the_way(usize::MAX, &path, grow(size))
+                || world.parked_in_the_way(usize::MAX, &lane, size)
+            {
                 continue;
             }
             let mut tasks = vec![
@@ -151,7 +160,9 @@ pub fn plan_departure(world: &World, car: usize, rng: &mut impl Rng) -> Option<V
     for phi in [0.0, PI] {
         for radius in RADII {
             // Leaving retraces a parking manoeuvre made in the direction of departure.
-            let Some((point, path)) = manoeuvre(stall, phi, radius, !forward_parked) else { continue };
+            let Some((point, path)) = manoeuvre(stall, phi, radius, !forward_parked) else {
+                continue;
+            };
             let out = path.reversed();
             let edge = world.roads.aisle_edge(stall.aisle, point[0].clamp(crate::lot::COLUMN_X[0], crate::lot::AISLE_EAST_END));
             let ahead = if phi.cos() > 0.0 { edge.b } else { edge.a };
@@ -162,13 +173,15 @@ pub fn plan_departure(world: &World, car: usize, rng: &mut impl Rng) -> Option<V
             let route = world.roads.route(ahead, world.roads.gate, false, 0.4, rng);
             let mut centre = vec![point];
             centre.extend(route.iter().map(|&n| world.roads.points[n]));
-            let Some(lane) = lane_path(&centre) else { continue };
+            let Some(lane) = lane_path(&centre) else {
+                continue;
+            };
             if route.is_empty() || world.parked_in_the_way(car, &lane, agent.size) {
                 continue;
             }
             let cost = lane.length() * rng.random_range(1.0..1.3);
             if best.as_ref().is_none_or(|(c, _)| cost < *c) {
-                let tasks = vec![Task::Manoeuvre { zone, paths: vec![out], leaving: true }, Task::Follow(lane, f64::INFINITY), Task::Leave];
+                let tasks = vec![Task::Manoeuvre { zone, paths: vec![out], leaving: true }, Task::Exit(lane), Task::Leave];
                 best = Some((cost, tasks));
             }
         }

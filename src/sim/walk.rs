@@ -50,7 +50,8 @@ impl World<'_> {
         let toward_path = if offset.abs() < 0.03 { 0.0 } else { offset - 0.03 * offset.signum() };
         let side = if offset == 0.0 { -1.0 } else { offset.signum() };
         let back = if self.agents[i].stuck > 2.0 { (s - 0.04).max(0.0) } else { s };
-        let candidates = [(s_new, toward_path), (s_new, offset), (s, offset + 0.05 * side), (s, offset - 0.05 * side), (back, offset)];
+        let candidates =
+            [(s_new, toward_path), (s_new, offset), (s, offset + 0.05 * side), (s, offset - 0.05 * side), (back, offset)];
         let free = candidates.into_iter().filter(|(_, o)| o.abs() <= SIDESTEP).find(|&(at, o)| {
             let (x, y, h) = place(at, o);
             let f = rectangle(x, y, h, size[0], size[1]);

@@ -7,9 +7,9 @@
 //! - junctions and parking manoeuvres are zones that one vehicle holds at a time;
 //! - pedestrians wait for moving vehicles about to cross their way and step around standing ones.
 
+use super::junction::Junction;
 use super::path::{Path, Pose, near};
 use super::roads::Roads;
-use super::junction::Junction;
 use super::statics::{Statics, bounds};
 use crate::lot::Stall;
 use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
@@ -32,10 +32,16 @@ pub enum Role {
 pub enum Task {
     /// Move along the path at up to the given speed; done when stopped at its end.
     Follow(Path, f64),
+    /// Drive along the path and off its end, out of the scene.
+    Exit(Path),
     /// Before a parking manoeuvre: check its paths are still clear, then hold its zone.
     /// When blocked by a newly parked vehicle, a leaving vehicle plans its departure again and an
     /// arriving one plans parking again.
-    Manoeuvre { zone: [Point; 2], paths: Vec<Path>, leaving: bool },
+    Manoeuvre {
+        zone: [Point; 2],
+        paths: Vec<Path>,
+        leaving: bool,
+    },
     Release(usize),
     Wait(f64),
     SetParked(bool),
@@ -176,9 +182,10 @@ impl World<'_> {
     /// not announced): no zone started or announced earlier meets it, no vehicle crosses into it,
     /// and nobody stands in it or could not stop before it.
     fn zone_free(&self, rect: &[Point; 2], me: usize, mine: Option<usize>) -> bool {
-        let zone_busy = self.zones.iter().enumerate().any(|(k, o)| {
-            o.alive && o.holder != me && (o.started || mine.is_none_or(|m| k < m)) && boxes_meet(&o.rect, rect)
-        });
+        let zone_busy =
+            self.zones.iter().enumerate().any(|(k, o)| {
+                o.alive && o.holder != me && (o.started || mine.is_none_or(|m| k < m)) && boxes_meet(&o.rect, rect)
+            });
         let crossing = self.junctions.iter().any(|j| j.busy_near(rect, me));
         let occupied = self.agents.iter().enumerate().any(|(j, a)| {
             let moving = a.speed.abs() > 0.05;
@@ -222,12 +229,18 @@ impl World<'_> {
                             let zone = *zone;
                             self.announce(i, zone);
                         }
-                        self.drive(i, &path, vmax)
+                        self.drive(i, &path, vmax, true)
                     }
-                    Role::Vehicle => self.drive(i, &path, vmax),
+                    Role::Vehicle => self.drive(i, &path, vmax, true),
                     Role::Pedestrian => self.walk(i, &path, vmax),
                 }
                 .then_some(Task::Follow(path, vmax)),
+                Task::Exit(path) => {
+                    if !self.drive(i, &path, f64::INFINITY, false) {
+                        continue;
+                    }
+                    Some(Task::Exit(path))
+                }
                 Task::Manoeuvre { zone, paths, leaving } => {
                     // Arrivals announced their zone on the way; a vehicle leaving its stall waits
                     // for a gap in the traffic instead.
@@ -322,15 +335,22 @@ impl World<'_> {
 
     /// Whether a parked vehicle or a static outline now stands in the way of `path`.
     pub fn parked_in_the_way(&self, me: usize, path: &Path, size: [f64; 2]) -> bool {
-        let parked: Vec<[Point; 4]> =
-            self.agents.iter().enumerate().filter(|(j, a)| *j != me && a.active && a.parked).map(|(_, a)| a.footprint()).collect();
-        path.footprints(size, 0.25).any(|f| self.statics.hits(&f) || parked.iter().any(|o| near(&f, o) && rectangles_overlap(&f, o)))
+        let parked: Vec<[Point; 4]> = self
+            .agents
+            .iter()
+            .enumerate()
+            .filter(|(j, a)| *j != me && a.active && a.parked)
+            .map(|(_, a)| a.footprint())
+            .collect();
+        path.footprints(size, 0.25)
+            .any(|f| self.statics.hits(&f) || parked.iter().any(|o| near(&f, o) && rectangles_overlap(&f, o)))
     }
 
     /// Whether `f` would overlap another active agent (or, for pedestrians, a static outline).
     pub(super) fn collides(&self, i: usize, f: &[Point; 4], with_statics: bool) -> bool {
         let others = self.agents.iter().enumerate().filter(|(j, a)| *j != i && a.active);
-        others.map(|(_, a)| a.footprint()).any(|o| near(f, &o) && rectangles_overlap(f, &o)) || (with_statics && self.statics.hits(f))
+        others.map(|(_, a)| a.footprint()).any(|o| near(f, &o) && rectangles_overlap(f, &o))
+            || (with_statics && self.statics.hits(f))
     }
 
     /// Whether a new agent's footprint `f` would be clear of everyone, with `margin` metres.
@@ -346,4 +366,3 @@ impl World<'_> {
         !self.collides(usize::MAX, &grown(f), false)
     }
 }
-

@@ -21,10 +21,33 @@ pub struct ReadReport {
     pub missing_acceleration: usize,
 }
 
+fn json_error(path: &Path, e: serde_json::Error) -> Error {
+    Error::format(path, format!("line {} column {}", e.line(), e.column()), format!("invalid JSON: {e}"))
+}
+
+/// Parses one JSON object (the scene file), naming the field of any error.
 fn parse<T: DeserializeOwned>(path: &Path) -> Result<T> {
     let bytes = crate::error::read_file(path)?;
-    serde_json::from_slice(&bytes)
-        .map_err(|e| Error::format(path, format!("line {} column {}", e.line(), e.column()), format!("invalid JSON: {e}")))
+    let mut de = serde_json::Deserializer::from_slice(&bytes);
+    serde_path_to_error::deserialize(&mut de).map_err(|e| match e.inner().classify() {
+        serde_json::error::Category::Data => Error::format(path, "the scene", format!("field `{}`: {}", e.path(), e.inner())),
+        _ => json_error(path, e.into_inner()),
+    })
+}
+
+/// Parses an object of records keyed by token; an error names the token and the field.
+fn parse_keyed<T: DeserializeOwned>(path: &Path) -> Result<HashMap<String, T>> {
+    let bytes = crate::error::read_file(path)?;
+    let raw: HashMap<String, &serde_json::value::RawValue> = serde_json::from_slice(&bytes).map_err(|e| json_error(path, e))?;
+    raw.into_iter()
+        .map(|(token, value)| {
+            let mut de = serde_json::Deserializer::from_str(value.get());
+            match serde_path_to_error::deserialize(&mut de) {
+                Ok(rec) => Ok((token, rec)),
+                Err(e) => Err(Error::format(path, format!("token {token}"), format!("field `{}`: {}", e.path(), e.inner()))),
+            }
+        })
+        .collect()
 }
 
 /// Where a record is: its file and token, for error messages.
@@ -84,9 +107,9 @@ pub fn read_recording(dir: &Path, name: &str) -> Result<(Recording, ReadReport)>
     let (frame_times, frame_index) = read_frames(dir, name, &scene, &at, &mut report)?;
 
     let agents_path = file_of(dir, name, "agents");
-    let agents: HashMap<String, AgentRec> = parse(&agents_path)?;
+    let agents: HashMap<String, AgentRec> = parse_keyed(&agents_path)?;
     let instances_path = file_of(dir, name, "instances");
-    let instances: HashMap<String, InstanceRec> = parse(&instances_path)?;
+    let instances: HashMap<String, InstanceRec> = parse_keyed(&instances_path)?;
     let mut tracks = Vec::new();
     let mut linked = 0;
     for token in at.req(scene.agents, "agents")? {
@@ -99,7 +122,7 @@ pub fn read_recording(dir: &Path, name: &str) -> Result<(Recording, ReadReport)>
     report.unlinked_instances = instances.len().saturating_sub(linked);
 
     let obstacles_path = file_of(dir, name, "obstacles");
-    let obstacle_recs: HashMap<String, ObstacleRec> = parse(&obstacles_path)?;
+    let obstacle_recs: HashMap<String, ObstacleRec> = parse_keyed(&obstacles_path)?;
     let mut obstacles = Vec::new();
     for token in at.req(scene.obstacles, "obstacles")? {
         let o = lookup(&obstacle_recs, &token, &obstacles_path, &at, "obstacles")?;
@@ -127,9 +150,15 @@ pub fn read_recording(dir: &Path, name: &str) -> Result<(Recording, ReadReport)>
 }
 
 /// Follows the frame chain from `first_frame`; returns the frame times and token → index.
-fn read_frames(dir: &Path, name: &str, scene: &SceneRec, at: &At, report: &mut ReadReport) -> Result<(Vec<f64>, HashMap<String, usize>)> {
+fn read_frames(
+    dir: &Path,
+    name: &str,
+    scene: &SceneRec,
+    at: &At,
+    report: &mut ReadReport,
+) -> Result<(Vec<f64>, HashMap<String, usize>)> {
     let path = file_of(dir, name, "frames");
-    let frames: HashMap<String, FrameRec> = parse(&path)?;
+    let frames: HashMap<String, FrameRec> = parse_keyed(&path)?;
     let mut times: Vec<f64> = Vec::new();
     let mut index = HashMap::new();
     let mut token = at.req(scene.first_frame.clone(), "first_frame")?;
@@ -192,7 +221,10 @@ fn read_track(
         if states.is_empty() {
             first_frame = frame;
         } else if frame != first_frame + states.len() {
-            return Err(ia.err(format!("field `frame_token`: frame {frame} does not follow frame {} of the previous instance", first_frame + states.len() - 1)));
+            return Err(ia.err(format!(
+                "field `frame_token`: frame {frame} does not follow frame {} of the previous instance",
+                first_frame + states.len() - 1
+            )));
         }
         let [x, y] = ia.pair(inst.coords.clone(), "coords")?;
         let speed = ia.finite(inst.speed, "speed")?;
@@ -218,28 +250,8 @@ fn read_track(
     if !states.is_empty() && last != prev_token {
         return Err(a.err(format!("field `last_instance` is {last}, but the instance chain ends at {prev_token}")));
     }
-    sign_speeds(&mut states);
+    crate::scene::sign_speeds(&mut states);
     Ok(Track { agent_type, size, first_frame, states })
-}
-
-/// Gives each absolute speed the sign of the motion: backwards when the displacement from the
-/// previous frame points against the previous heading. The first state uses the next frame.
-fn sign_speeds(states: &mut [State]) {
-    let backwards = |from: &State, to: &State| {
-        let (s, c) = from.heading.sin_cos();
-        (to.x - from.x) * c + (to.y - from.y) * s < 0.0
-    };
-    let signs: Vec<bool> = (0..states.len())
-        .map(|i| match i {
-            0 => states.len() > 1 && backwards(&states[0], &states[1]),
-            _ => backwards(&states[i - 1], &states[i]),
-        })
-        .collect();
-    for (s, reversing) in states.iter_mut().zip(signs) {
-        if reversing {
-            s.speed = -s.speed;
-        }
-    }
 }
 
 /// Reads every recording in `dir` (see [`recording_names`]).

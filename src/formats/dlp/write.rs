@@ -42,8 +42,12 @@ pub fn write_recording(dir: &Path, rec: &Recording) -> Result<()> {
     let frame_tokens: Vec<String> = (0..rec.frame_count()).map(|i| token(name, "frame", &[i])).collect();
     let agent_tokens: Vec<String> = (0..rec.tracks.len()).map(|i| token(name, "agent", &[i])).collect();
     let obstacle_tokens: Vec<String> = (0..rec.obstacles.len()).map(|i| token(name, "obstacle", &[i])).collect();
-    let instance_tokens: Vec<Vec<String>> =
-        rec.tracks.iter().enumerate().map(|(a, t)| (0..t.states.len()).map(|k| token(name, "instance", &[a, k])).collect()).collect();
+    let instance_tokens: Vec<Vec<String>> = rec
+        .tracks
+        .iter()
+        .enumerate()
+        .map(|(a, t)| (0..t.states.len()).map(|k| token(name, "instance", &[a, k])).collect())
+        .collect();
 
     let scene = SceneRec {
         scene_token: Some(scene_token.clone()),

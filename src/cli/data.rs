@@ -1,0 +1,93 @@
+//! The embedded default data set: the simulated Dragon Lake recordings in `data/dlp-sim`, made on
+//! first use, and its sample cache beside them.
+
+use parkdiffusion::sample::{SampleConfig, SampleSet, Split, read_cache, write_cache};
+use parkdiffusion::sim::{SimConfig, simulate as run_simulation};
+use parkdiffusion::{Error, Result};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+pub const DEFAULT_DATA: &str = "data/dlp-sim";
+pub const CACHE_NAME: &str = "samples.bin";
+
+/// `parkdiffusion simulate`.
+pub fn simulate(out: &Path, recordings: usize, minutes: Option<f64>, seed: u64) -> Result<()> {
+    let defaults = SimConfig::default();
+    let cfg = SimConfig { recordings, minutes: minutes.unwrap_or(defaults.minutes), seed, ..defaults };
+    let start = Instant::now();
+    let stats = run_simulation(&cfg, out)?;
+    let sum = |f: fn(&parkdiffusion::sim::SimStats) -> usize| stats.iter().map(f).sum::<usize>();
+    println!(
+        "wrote {recordings} recordings to {} in {:.1} s: {} arrivals, {} departures, {} pedestrians, {} turned away, {} hard stops, {} pedestrians gave up",
+        out.display(),
+        start.elapsed().as_secs_f64(),
+        sum(|s| s.arrivals),
+        sum(|s| s.departures),
+        sum(|s| s.pedestrians),
+        sum(|s| s.turned_away),
+        sum(|s| s.hard_stops),
+        sum(|s| s.gave_up)
+    );
+    Ok(())
+}
+
+/// Reads the recordings of a DLP directory (in parallel, with a progress bar).
+pub fn read_recordings(dir: &Path) -> Result<Vec<parkdiffusion::scene::Recording>> {
+    use rayon::prelude::*;
+    let names = parkdiffusion::formats::dlp::recording_names(dir)?;
+    if names.is_empty() {
+        return Err(Error::format(dir, "directory", "no DLP recording found (no file named *_scene.json)"));
+    }
+    let bar = parkdiffusion::eval::progress(names.len() as u64, "reading");
+    let recs = names
+        .par_iter()
+        .map(|n| {
+            let r = parkdiffusion::formats::dlp::read_recording(dir, n).map(|(rec, _)| rec);
+            bar.inc(1);
+            r
+        })
+        .collect::<Result<Vec<_>>>();
+    bar.finish_and_clear();
+    recs
+}
+
+/// Builds the samples of `dir` with `cfg` and the split given by `val` (default: tenths).
+pub fn build_samples(dir: &Path, cfg: &SampleConfig, val: &[String]) -> Result<(SampleSet, parkdiffusion::sample::BuildStats)> {
+    let recordings = read_recordings(dir)?;
+    let names: Vec<String> = recordings.iter().map(|r| r.name.clone()).collect();
+    let split = if val.is_empty() { Split::by_tenths(&names) } else { Split::with_val(&names, val)? };
+    parkdiffusion::sample::build_set(&recordings, cfg, split)
+}
+
+/// The sample set to evaluate: a given cache, the cache inside a data directory, or one built
+/// from it (and cached there). Without either, the built-in simulated set, made if missing.
+pub fn load_samples(data: Option<PathBuf>, samples: Option<PathBuf>) -> Result<(SampleSet, String)> {
+    if let Some(file) = samples {
+        return read_cache(&file);
+    }
+    let dir = match data {
+        Some(dir) => dir,
+        None => {
+            let dir = PathBuf::from(DEFAULT_DATA);
+            if !dir.join("DJI_0001_scene.json").exists() {
+                eprintln!("simulating the built-in Dragon Lake set into {} (first use) …", dir.display());
+                simulate(&dir, SimConfig::default().recordings, None, SimConfig::default().seed)?;
+            }
+            dir
+        }
+    };
+    let cache = dir.join(CACHE_NAME);
+    if cache.exists() {
+        let (set, hash) = read_cache(&cache)?;
+        // A cache made with other settings (by `samples --config`) is not the default set.
+        if set.config == SampleConfig::default() {
+            eprintln!("read samples from {} (delete it to rebuild)", cache.display());
+            return Ok((set, hash));
+        }
+    }
+    eprintln!("building samples from {} …", dir.display());
+    let (set, _) = build_samples(&dir, &SampleConfig::default(), &[])?;
+    let hash = write_cache(&cache, &set)?;
+    eprintln!("cached them in {}", cache.display());
+    Ok((set, hash))
+}

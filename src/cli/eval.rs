@@ -1,0 +1,59 @@
+//! `parkdiffusion eval`: scores predictors on a split and prints the paper's tables; `--json`
+//! writes the same figures, `--dump` one line per scored agent.
+
+use super::data::load_samples;
+use parkdiffusion::baselines::{ConstantVelocity, Ekf};
+use parkdiffusion::eval::evaluate;
+use parkdiffusion::eval::report::{DataInfo, Report, markdown, predictor_report};
+use parkdiffusion::predict::Predictor;
+use parkdiffusion::sample::SplitName;
+use parkdiffusion::{Error, Result};
+use std::path::PathBuf;
+
+fn predictor(name: &str) -> Result<Box<dyn Predictor>> {
+    match name {
+        "cv" => Ok(Box::new(ConstantVelocity)),
+        "ekf" => Ok(Box::new(Ekf)),
+        other => Err(Error::Invalid(format!("--predictor: unknown predictor `{other}` (known: cv, ekf)"))),
+    }
+}
+
+pub fn run(
+    names: &[String],
+    data: Option<PathBuf>,
+    samples: Option<PathBuf>,
+    split: SplitName,
+    json: Option<PathBuf>,
+    dump: Option<PathBuf>,
+) -> Result<()> {
+    let predictors = names.iter().map(|n| predictor(n)).collect::<Result<Vec<_>>>()?;
+    let (set, hash) = load_samples(data, samples)?;
+    let mut dump_file = dump.as_ref().map(|p| parkdiffusion::error::create_file(p)).transpose()?;
+    let mut reports = Vec::new();
+    let mut count = 0;
+    for p in &predictors {
+        let out = dump_file.as_mut().map(|f| f as &mut dyn std::io::Write);
+        let e = evaluate(&set, p.as_ref(), split, out)?;
+        count = e.samples;
+        reports.push(predictor_report(&p.name(), &e));
+    }
+    if let (Some(f), Some(path)) = (dump_file.as_mut(), &dump) {
+        std::io::Write::flush(f).map_err(|e| Error::io(path, e))?;
+    }
+    let recordings = match split {
+        SplitName::Train => set.split.train.clone(),
+        SplitName::Val => set.split.val.clone(),
+        SplitName::All => set.recordings.iter().map(|r| r.name.clone()).collect(),
+    };
+    let report = Report {
+        data: DataInfo { split, samples: count, content_hash: hash, recordings },
+        conventions: parkdiffusion::eval::report::CONVENTIONS,
+        predictors: reports,
+    };
+    print!("{}", markdown(&report));
+    if let Some(path) = json {
+        let text = serde_json::to_string_pretty(&report).expect("reports serialise");
+        std::fs::write(&path, text).map_err(|e| Error::io(&path, e))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,97 @@
+//! Subcommands. Each parses its arguments, calls the library and prints a table for people (and
+//! writes JSON where asked); all errors come back as [`parkdiffusion::Error`].
+
+mod data;
+mod eval;
+mod inspect;
+mod samples;
+
+use clap::{Parser, Subcommand};
+use parkdiffusion::Result;
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "parkdiffusion",
+    version,
+    about = "ParkDiffusion: multi-agent, multi-modal trajectory prediction for parking lots"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate recordings of the Dragon Lake lot and write them as DLP files.
+    Simulate {
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 30)]
+        recordings: usize,
+        /// Minutes per recording (default: 10,596 frames, as the real set's 317,873 over 30).
+        #[arg(long)]
+        minutes: Option<f64>,
+        #[arg(long, default_value_t = 2026)]
+        seed: u64,
+    },
+    /// Summarise what a reader finds in a data directory.
+    Inspect {
+        #[arg(long, value_enum, default_value_t = Format::Dlp)]
+        format: Format,
+        dir: PathBuf,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Build the paper's ego-centric samples and cache them in a binary file.
+    Samples {
+        #[arg(long)]
+        data: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// A JSON file with sample settings (history, future, dt, radius, limits, stride …).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Recordings for validation (comma-separated); default: every tenth by name.
+        #[arg(long, value_delimiter = ',')]
+        val: Vec<String>,
+        /// Also write the figures as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// Score predictors with the paper's metrics (Table I and Table V layouts).
+    Eval {
+        /// Predictors, comma-separated: cv, ekf.
+        #[arg(long, value_delimiter = ',', default_value = "cv,ekf")]
+        predictor: Vec<String>,
+        /// A DLP directory (samples are built from it, or read from its samples.bin).
+        /// Default: the built-in simulated set in data/dlp-sim, generated on first use.
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// A sample cache written by `samples` (instead of --data).
+        #[arg(long, conflicts_with = "data")]
+        samples: Option<PathBuf>,
+        #[arg(long, value_enum, default_value_t = parkdiffusion::sample::SplitName::Val)]
+        split: parkdiffusion::sample::SplitName,
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// One JSON line per scored agent (world frame) for other tools.
+        #[arg(long)]
+        dump: Option<PathBuf>,
+    },
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum Format {
+    Dlp,
+}
+
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Simulate { out, recordings, minutes, seed } => data::simulate(&out, recordings, minutes, seed),
+        Command::Inspect { format: Format::Dlp, dir, json } => inspect::run(&dir, json),
+        Command::Samples { data, out, config, val, json } => samples::run(&data, &out, config.as_deref(), &val, json.as_deref()),
+        Command::Eval { predictor, data, samples, split, json, dump } => eval::run(&predictor, data, samples, split, json, dump),
+    }
+}

@@ -1,0 +1,127 @@
+//! The paper's tables from evaluations: Table I (vehicle / pedestrian / all × minADE / minFDE /
+//! MR, one row per predictor) and Table V (the same per agent-count bucket), as JSON for tools
+//! and as Markdown for people.
+
+use super::metrics::Summary;
+use super::{Evaluation, Group};
+use crate::sample::{BUCKETS, SplitName, bucket_label};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// Where the scored numbers came from.
+#[derive(Clone, Debug, Serialize)]
+pub struct DataInfo {
+    pub split: SplitName,
+    pub samples: usize,
+    /// Content hash of the sample set (see `parkdiffusion samples`).
+    pub content_hash: String,
+    pub recordings: Vec<String>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct BucketRow {
+    pub agents: String,
+    pub samples: usize,
+    /// Share of the split's samples in this bucket, percent (the paper's "agent ratio").
+    pub share: f64,
+    pub groups: BTreeMap<Group, Summary>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct PredictorReport {
+    pub predictor: String,
+    pub groups: BTreeMap<Group, Summary>,
+    pub buckets: Vec<BucketRow>,
+    /// Agents whose future leaves the recording: counted, not scored.
+    pub unscored_agents: usize,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    pub data: DataInfo,
+    pub conventions: &'static str,
+    pub predictors: Vec<PredictorReport>,
+}
+
+pub const CONVENTIONS: &str = "metres; agents with a wholly known future; minADE = ADE of the mode with the lowest FDE \
+(Argoverse), min_ade_independent = smallest ADE over modes (LED); MR = share of agents with minFDE > 2 m, percent";
+
+pub fn predictor_report(name: &str, e: &Evaluation) -> PredictorReport {
+    let summaries = |groups: &BTreeMap<Group, super::metrics::Accumulator>| {
+        groups.iter().filter_map(|(g, a)| Some((*g, a.summary()?))).collect()
+    };
+    let buckets = (0..BUCKETS.len())
+        .map(|b| {
+            let samples = e.bucket_samples.get(&b).copied().unwrap_or(0);
+            BucketRow {
+                agents: bucket_label(b),
+                samples,
+                share: 100.0 * samples as f64 / e.samples.max(1) as f64,
+                groups: e.buckets.get(&b).map(summaries).unwrap_or_default(),
+            }
+        })
+        .collect();
+    PredictorReport { predictor: name.to_string(), groups: summaries(&e.groups), buckets, unscored_agents: e.unscored }
+}
+
+fn groups_shown(report: &Report) -> Vec<Group> {
+    let cyclists = report.predictors.iter().any(|p| p.groups.contains_key(&Group::Cyclist));
+    [Group::Vehicle, Group::Pedestrian, Group::Cyclist, Group::All]
+        .into_iter()
+        .filter(|g| *g != Group::Cyclist || cyclists)
+        .collect()
+}
+
+fn cells(groups: &BTreeMap<Group, Summary>, shown: &[Group], independent: bool) -> String {
+    shown
+        .iter()
+        .map(|g| match groups.get(g) {
+            Some(s) => format!(
+                " {:.2} | {:.2} | {:.1} |",
+                if independent { s.min_ade_independent } else { s.min_ade },
+                s.min_fde,
+                s.miss_rate
+            ),
+            None => " – | – | – |".to_string(),
+        })
+        .collect()
+}
+
+fn header(first: &str, shown: &[Group]) -> String {
+    let names: String = shown.iter().map(|g| format!(" {0} minADE | {0} minFDE | {0} MR [%] |", g.name())).collect();
+    let rule: String = shown.iter().map(|_| "---:|---:|---:|").collect();
+    format!("| {first} |{names}\n|---|{rule}\n")
+}
+
+/// Table I (and the LED-convention minADE beside it) and Table V, as Markdown.
+pub fn markdown(report: &Report) -> String {
+    let shown = groups_shown(report);
+    let d = &report.data;
+    let mut out = format!(
+        "Split `{:?}`: {} samples from {} recordings, content hash {}.\n\n",
+        d.split,
+        d.samples,
+        d.recordings.len(),
+        d.content_hash
+    );
+    out += "Table I layout (minADE of the best-FDE mode, Argoverse convention):\n\n";
+    out += &header("method", &shown);
+    for p in &report.predictors {
+        out += &format!("| {} |{}\n", p.predictor, cells(&p.groups, &shown, false));
+    }
+    out += "\nThe same with minADE taken independently over modes (LED convention):\n\n";
+    out += &header("method", &shown);
+    for p in &report.predictors {
+        out += &format!("| {} |{}\n", p.predictor, cells(&p.groups, &shown, true));
+    }
+    for p in &report.predictors {
+        out += &format!("\nTable V layout for `{}` (agents per sample, the ego included):\n\n", p.predictor);
+        out += &header("agents | share [%]", &shown).replacen("|---|", "|---|---:|", 1);
+        for b in &p.buckets {
+            out += &format!("| {} | {:.1} |{}\n", b.agents, b.share, cells(&b.groups, &shown, false));
+        }
+        out += &format!("\n{} agents whose future leaves the recording were not scored.\n", p.unscored_agents);
+    }
+    out += &format!("\nConventions: {CONVENTIONS}.\n");
+    out
+}

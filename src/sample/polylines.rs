@@ -1,0 +1,91 @@
+//! The map polylines a sample sees (paper Sec. III-B): long open lines are cut into pieces of at
+//! most `piece_length` metres (outlines stay whole), each piece is resampled to a fixed number of
+//! points, and a sample takes the soft and the hard pieces nearest to the ego within the radius,
+//! up to the configured limits.
+
+use crate::scene::geometry::{Point, distance, point_polyline_distance, resample};
+use crate::scene::{Constraint, Map};
+
+/// One resampled piece of a map polyline, in world coordinates.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Piece {
+    pub constraint: Constraint,
+    pub points: Vec<Point>,
+}
+
+/// Cuts and resamples the polylines of `map`.
+pub fn pieces(map: &Map, piece_length: f64, points: usize) -> Vec<Piece> {
+    let mut out = Vec::new();
+    for line in &map.polylines {
+        if line.closed || line.points.len() < 2 {
+            out.push(Piece { constraint: line.constraint, points: resample(&line.points, line.closed, points) });
+            continue;
+        }
+        // Walk the line, starting a new piece whenever the current one reaches the length.
+        let mut current = vec![line.points[0]];
+        let mut length = 0.0;
+        for w in line.points.windows(2) {
+            let (mut a, b) = (w[0], w[1]);
+            loop {
+                let d = distance(a, b);
+                if length + d <= piece_length {
+                    current.push(b);
+                    length += d;
+                    break;
+                }
+                let t = (piece_length - length) / d;
+                let cut = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                current.push(cut);
+                out.push(Piece { constraint: line.constraint, points: resample(&current, false, points) });
+                (current, length, a) = (vec![cut], 0.0, cut);
+            }
+        }
+        if length > 1e-6 {
+            out.push(Piece { constraint: line.constraint, points: resample(&current, false, points) });
+        }
+    }
+    out
+}
+
+/// Indices of the pieces of `constraint` within `radius` of `centre`, nearest first, at most
+/// `limit`; and how many more were in range but left out by the limit.
+pub fn nearest(pieces: &[Piece], constraint: Constraint, centre: Point, radius: f64, limit: usize) -> (Vec<u32>, usize) {
+    let mut near: Vec<(f64, u32)> = pieces
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.constraint == constraint)
+        .map(|(i, p)| (point_polyline_distance(centre, &p.points, false), i as u32))
+        .filter(|(d, _)| *d <= radius)
+        .collect();
+    near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let dropped = near.len().saturating_sub(limit);
+    (near.into_iter().take(limit).map(|(_, i)| i).collect(), dropped)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Polyline;
+
+    #[test]
+    fn long_lines_are_cut_and_outlines_kept() {
+        let map = Map {
+            polylines: vec![
+                Polyline { constraint: Constraint::Hard, closed: false, points: vec![[0.0, 0.0], [12.0, 0.0]] },
+                Polyline {
+                    constraint: Constraint::Hard,
+                    closed: true,
+                    points: vec![[0.0, 0.0], [4.0, 0.0], [4.0, 2.0], [0.0, 2.0]],
+                },
+            ],
+        };
+        let p = pieces(&map, 5.0, 6);
+        assert_eq!(p.len(), 4, "12 m line -> 5 + 5 + 2, plus the outline");
+        assert_eq!(p[0].points.len(), 6);
+        assert!((p[1].points[0][0] - 5.0).abs() < 1e-9 && (p[2].points[5][0] - 12.0).abs() < 1e-9);
+        let (ids, dropped) = nearest(&p, Constraint::Hard, [11.0, 1.0], 3.0, 10);
+        assert_eq!((ids, dropped), (vec![2, 1], 0));
+        let (ids, dropped) = nearest(&p, Constraint::Hard, [11.0, 1.0], 3.0, 1);
+        assert_eq!((ids, dropped), (vec![2], 1));
+    }
+}

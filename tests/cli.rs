@@ -1,0 +1,62 @@
+//! The command line end to end on a tiny simulated set: simulate → inspect → samples → eval, and
+//! bad input that fails with a clear message and a non-zero exit code.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_parkdiffusion")).args(args).output().expect("the binary runs")
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+#[test]
+fn the_pipeline_runs_from_the_command_line() {
+    let dir = std::env::temp_dir().join(format!("pd-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.to_str().unwrap();
+    let o = run(&["simulate", "--out", d, "--recordings", "2", "--minutes", "0.5", "--seed", "3"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = run(&["inspect", "--format", "dlp", d]);
+    assert!(o.status.success() && text(&o).contains("DJI_0002") && text(&o).contains("2 recordings"), "{}", text(&o));
+    let cache = dir.join("samples.bin");
+    let o = run(&["samples", "--data", d, "--out", cache.to_str().unwrap()]);
+    assert!(o.status.success() && text(&o).contains("training samples"), "{}", text(&o));
+    let json = dir.join("eval.json");
+    let dump = dir.join("dump.jsonl");
+    let o = run(&[
+        "eval",
+        "--samples",
+        cache.to_str().unwrap(),
+        "--split",
+        "all",
+        "--json",
+        json.to_str().unwrap(),
+        "--dump",
+        dump.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("| ekf |") && text(&o).contains("| cv |"));
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let all = &report["predictors"][1]["groups"]["all"];
+    assert!(all["min_fde"].as_f64().unwrap() >= 0.0 && all["agents"].as_u64().unwrap() > 0);
+    let first: serde_json::Value = serde_json::from_str(std::fs::read_to_string(&dump).unwrap().lines().next().unwrap()).unwrap();
+    assert_eq!(first["truth"].as_array().unwrap().len(), 10);
+    assert_eq!(first["modes"][0].as_array().unwrap().len(), 10);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn bad_input_fails_clearly() {
+    let o = run(&["eval", "--data", "/nonexistent/dlp"]);
+    assert!(!o.status.success() && text(&o).contains("/nonexistent/dlp"), "{}", text(&o));
+    let o = run(&["eval", "--predictor", "oracle", "--samples", "x"]);
+    assert!(!o.status.success() && text(&o).contains("unknown predictor `oracle`"), "{}", text(&o));
+    let empty = std::env::temp_dir().join(format!("pd-empty-{}", std::process::id()));
+    std::fs::create_dir_all(&empty).unwrap();
+    let o = run(&["inspect", empty.to_str().unwrap()]);
+    assert!(!o.status.success() && text(&o).contains("no DLP recording"), "{}", text(&o));
+    assert!(!Path::new("/nonexistent/dlp").exists());
+}
