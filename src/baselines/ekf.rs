@@ -1,6 +1,7 @@
-//! An extended Kalman filter over each agent's history with the constant turn rate and velocity
-//! (CTRV) model, state (x, y, v, θ, ω), measuring position, heading and signed speed at every valid
-//! history step; then rolled out open loop over the horizon. One mode.
+//! An extended Kalman filter over each agent's history, state (x, y, v, θ, ω): the constant turn
+//! rate and velocity (CTRV) model for vehicles, constant velocity (ω held at 0) for pedestrians.
+//! It measures position, heading and signed speed at every valid history step, then rolls the
+//! state out open loop over the horizon. One mode.
 
 use crate::predict::{AgentPrediction, Predictor};
 use crate::sample::{AgentSample, Sample, SampleSet};
@@ -89,16 +90,21 @@ fn inverse4(a: [[f64; M]; M]) -> Option<[[f64; M]; M]> {
     Some(inv)
 }
 
-/// Noise levels: vehicles accelerate and turn harder than pedestrians.
+/// Process noise: vehicles accelerate and turn harder than pedestrians.
 fn process_noise(class: Class, dt: f64) -> Matrix {
-    let (accel, yaw_accel) = if class == Class::Vehicle { (1.5, 0.6) } else { (0.8, 1.0) };
+    let (accel, yaw_accel) = if class == Class::Vehicle { (1.5, 0.6) } else { (0.8, 0.0) };
     let mut q = [[0.0; N]; N];
     let d = [0.02, 0.02, (accel * dt).powi(2), 0.01, (yaw_accel * dt).powi(2)];
     (0..N).for_each(|i| q[i][i] = d[i]);
     q
 }
 
-const MEASUREMENT_NOISE: [f64; M] = [0.05 * 0.05, 0.05 * 0.05, 0.1 * 0.1, 0.2 * 0.2];
+/// Measurement noise (standard deviations of x, y, θ, v): a pedestrian's heading says little about
+/// where it goes next.
+fn measurement_noise(class: Class) -> [f64; M] {
+    let sd = if class == Class::Vehicle { [0.05, 0.05, 0.1, 0.2] } else { [0.05, 0.05, 0.15, 0.1] };
+    sd.map(|v| v * v)
+}
 
 /// Filters an agent's history; returns the state at the current step.
 pub fn filter(agent: &AgentSample, dt: f64) -> Option<Vector> {
@@ -107,8 +113,12 @@ pub fn filter(agent: &AgentSample, dt: f64) -> Option<Vector> {
     let z0 = measure(&agent.history[first]);
     let mut s: Vector = [z0[0], z0[1], z0[3], z0[2], 0.0];
     let mut p: Matrix = [[0.0; N]; N];
-    [0.1, 0.1, 1.0, 0.1, 0.5].iter().enumerate().for_each(|(i, v)| p[i][i] = *v);
+    // Pedestrians walk straight between the turns of their way: for them ω stays 0 (a constant
+    // velocity filter), since extrapolating a turn only sends them in circles.
+    let turn = if agent.agent_type.class() == Class::Vehicle { 0.5 } else { 0.0 };
+    [0.1, 0.1, 1.0, 0.1, turn].iter().enumerate().for_each(|(i, v)| p[i][i] = *v);
     let q = process_noise(agent.agent_type.class(), dt);
+    let noise = measurement_noise(agent.agent_type.class());
     for k in first + 1..agent.history.len() {
         let f = jacobian(&s, dt);
         s = motion(&s, dt);
@@ -124,7 +134,7 @@ pub fn filter(agent: &AgentSample, dt: f64) -> Option<Vector> {
         let mut sm = [[0.0; M]; M];
         for r in 0..M {
             for c in 0..M {
-                sm[r][c] = p[sel[r]][sel[c]] + if r == c { MEASUREMENT_NOISE[r] } else { 0.0 };
+                sm[r][c] = p[sel[r]][sel[c]] + if r == c { noise[r] } else { 0.0 };
             }
         }
         let s_inv = inverse4(sm)?;
