@@ -1,11 +1,12 @@
 //! The simulation state and its 25 Hz step. Each agent works through a queue of tasks (follow a
-//! path, wait, hold a zone, hand over to a driver, leave). Agents move one after another within a
-//! frame and never onto another agent's footprint, so no two footprints ever overlap; they avoid
-//! having to stop hard by looking ahead along their path:
+//! path, wait, manoeuvre into or out of a stall, hand over to a driver, leave). Agents move one
+//! after another within a frame and never onto another agent's footprint, so no two footprints
+//! ever overlap; they avoid having to stop hard by looking ahead:
 //! - vehicles slow for anything in the corridor they will sweep before they could stop, and for
-//!   pedestrians about to enter it (they yield to pedestrians);
-//! - junctions and parking manoeuvres are zones that one vehicle holds at a time;
-//! - pedestrians wait for moving vehicles about to cross their way and step around standing ones.
+//!   pedestrians about to enter it; they cross junctions as [`super::junction`] allows ([`super::drive`]);
+//! - a parking or leaving manoeuvre holds its [`Zone`] while it lasts;
+//! - vehicles move first and claim where they could still stop; pedestrians then never step into
+//!   such a claim, wait for vehicles about to pass, and step around standing ones ([`super::walk`]).
 
 use super::junction::Junction;
 use super::path::{Path, Pose, near};
