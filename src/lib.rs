@@ -8,6 +8,7 @@ pub mod error;
 pub mod eval;
 pub mod formats;
 pub mod lot;
+pub mod model;
 pub mod predict;
 pub mod sample;
 pub mod scene;

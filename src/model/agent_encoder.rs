@@ -1,0 +1,57 @@
+//! The agent encoder (paper Sec. III-C, "Agent Encoder"): each agent's history, projected by a
+//! linear layer and refined by two transformer encoder layers attending across the agents of the
+//! sample (masked, so that agents interact and padding does not), with a residual; beside it a
+//! spatio-temporal branch, a Conv1d over the steps followed by a GRU. The two are concatenated
+//! and projected to the model width: e_a.
+
+use super::blocks::{EncoderLayer, apply};
+use crate::sample::FEATURES;
+use candle_core::{Device, Module, Result, Tensor};
+use candle_nn::rnn::{GRU, GRUConfig, RNN};
+use candle_nn::{Conv1d, Conv1dConfig, Linear, VarBuilder, conv1d, linear};
+
+/// Per-feature scales that bring metres, radians and m/s to unit size: (x, y, h, v, a_x, a_y) and
+/// the same relative to the ego.
+const SCALE: [f32; FEATURES] = [0.1, 0.1, 1.0, 0.3, 0.3, 0.3, 0.1, 0.1, 1.0, 0.3, 0.3, 0.3];
+
+pub struct AgentEncoder {
+    project: Linear,
+    layers: Vec<EncoderLayer>,
+    conv: Conv1d,
+    gru: GRU,
+    out: Linear,
+    scale: Tensor,
+}
+
+impl AgentEncoder {
+    pub fn new(history: usize, dim: usize, heads: usize, vb: VarBuilder) -> Result<AgentEncoder> {
+        let input = FEATURES + 1;
+        let layers = (0..2).map(|i| EncoderLayer::new(dim, heads, 2 * dim, vb.pp(format!("layer{i}")))).collect::<Result<_>>()?;
+        Ok(AgentEncoder {
+            project: linear(history * input, dim, vb.pp("project"))?,
+            layers,
+            conv: conv1d(input, dim, 3, Conv1dConfig { padding: 1, ..Default::default() }, vb.pp("conv"))?,
+            gru: candle_nn::rnn::gru(dim, dim, GRUConfig::default(), vb.pp("gru"))?,
+            out: linear(2 * dim, dim, vb.pp("out"))?,
+            scale: Tensor::new(&SCALE, &Device::Cpu)?.to_device(vb.device())?,
+        })
+    }
+
+    /// `features` [b, a, t, F], `step_mask` [b, a, t], `agent_mask` [b, a] → [b, a, dim].
+    pub fn forward(&self, features: &Tensor, step_mask: &Tensor, agent_mask: &Tensor) -> Result<Tensor> {
+        let (b, a, t, _) = features.dims4()?;
+        // The step mask rides along as a feature, so that a missing step is not a zero state.
+        let x = Tensor::cat(&[&features.broadcast_mul(&self.scale)?, &step_mask.unsqueeze(3)?], 3)?;
+        let projected = apply(&self.project, &x.reshape((b, a, t * (FEATURES + 1)))?)?;
+        let mut refined = projected.clone();
+        for layer in &self.layers {
+            refined = layer.forward(&refined, agent_mask)?;
+        }
+        let social = (projected + refined)?;
+        let steps = x.reshape((b * a, t, FEATURES + 1))?.transpose(1, 2)?.contiguous()?;
+        let local = self.conv.forward(&steps)?.relu()?.transpose(1, 2)?.contiguous()?;
+        let states = self.gru.seq(&local)?;
+        let last = states.last().expect("at least one history step").h().reshape((b, a, ()))?;
+        apply(&self.out, &Tensor::cat(&[&social, &last], 2)?)
+    }
+}

@@ -1,0 +1,123 @@
+//! Building blocks shared by the model's parts: linear layers applied to any leading shape (as one
+//! 2-D matmul, which is what is fast on a CPU), a two-layer MLP, a layer norm with a backward pass,
+//! masked multi-head attention and a pre-norm transformer encoder layer (candle-nn has none).
+
+use candle_core::{D, Module, Result, Tensor};
+use candle_nn::{Linear, VarBuilder, linear};
+
+/// `layer` over the last dimension of `x`, whatever its leading dimensions.
+pub fn apply(layer: &Linear, x: &Tensor) -> Result<Tensor> {
+    let dims = x.dims().to_vec();
+    let (last, lead) = dims.split_last().expect("a tensor with at least one dimension");
+    let flat = x.reshape((lead.iter().product::<usize>(), *last))?;
+    let out = layer.forward(&flat)?;
+    let mut shape = lead.to_vec();
+    shape.push(out.dim(1)?);
+    out.reshape(shape)
+}
+
+/// Linear → ReLU → Linear.
+pub struct Mlp {
+    first: Linear,
+    second: Linear,
+}
+
+impl Mlp {
+    pub fn new(input: usize, hidden: usize, output: usize, vb: VarBuilder) -> Result<Mlp> {
+        Ok(Mlp { first: linear(input, hidden, vb.pp("fc1"))?, second: linear(hidden, output, vb.pp("fc2"))? })
+    }
+
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        apply(&self.second, &apply(&self.first, x)?.relu()?)
+    }
+}
+
+/// Layer normalisation over the last dimension, built from ops that all have gradients (the fused
+/// `candle_nn::LayerNorm` has no backward pass on contiguous input).
+pub struct LayerNorm {
+    weight: Tensor,
+    bias: Tensor,
+}
+
+impl LayerNorm {
+    pub fn new(dim: usize, vb: VarBuilder) -> Result<LayerNorm> {
+        Ok(LayerNorm {
+            weight: vb.get_with_hints(dim, "weight", candle_nn::Init::Const(1.0))?,
+            bias: vb.get_with_hints(dim, "bias", candle_nn::Init::Const(0.0))?,
+        })
+    }
+
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        candle_nn::ops::layer_norm_slow(x, &self.weight, &self.bias, 1e-5)
+    }
+}
+
+/// Multi-head attention of queries `x` [b, n, d] over keys and values `y` [b, m, d], where
+/// `mask` [b, m] (1 valid, 0 padding) hides keys. A query whose keys are all hidden gets zeros,
+/// so that an empty set of polylines or agents contributes nothing (and no NaN).
+pub struct Attention {
+    q: Linear,
+    k: Linear,
+    v: Linear,
+    o: Linear,
+    heads: usize,
+}
+
+impl Attention {
+    pub fn new(dim: usize, heads: usize, vb: VarBuilder) -> Result<Attention> {
+        Ok(Attention {
+            q: linear(dim, dim, vb.pp("q"))?,
+            k: linear(dim, dim, vb.pp("k"))?,
+            v: linear(dim, dim, vb.pp("v"))?,
+            o: linear(dim, dim, vb.pp("o"))?,
+            heads,
+        })
+    }
+
+    pub fn forward(&self, x: &Tensor, y: &Tensor, mask: &Tensor) -> Result<Tensor> {
+        let (b, n, d) = x.dims3()?;
+        let m = y.dim(1)?;
+        if m == 0 {
+            return x.zeros_like();
+        }
+        let dh = d / self.heads;
+        let split = |t: Tensor, len: usize| t.reshape((b, len, self.heads, dh))?.transpose(1, 2)?.contiguous();
+        let q = split(apply(&self.q, x)?, n)?;
+        let k = split(apply(&self.k, y)?, m)?;
+        let v = split(apply(&self.v, y)?, m)?;
+        let scores = (q.matmul(&k.transpose(2, 3)?.contiguous()?)? / (dh as f64).sqrt())?;
+        let keep = mask.reshape((b, 1, 1, m))?;
+        let hidden = ((keep.ones_like()? - &keep)? * -1e9)?;
+        let weights = candle_nn::ops::softmax(&scores.broadcast_add(&hidden)?, D::Minus1)?.broadcast_mul(&keep)?;
+        let weights = weights.broadcast_div(&(weights.sum_keepdim(D::Minus1)? + 1e-9)?)?;
+        let out = weights.matmul(&v)?.transpose(1, 2)?.reshape((b, n, d))?;
+        apply(&self.o, &out)
+    }
+}
+
+/// A pre-norm transformer encoder layer: self-attention, then a feed-forward network, each with
+/// a residual connection.
+pub struct EncoderLayer {
+    norm1: LayerNorm,
+    attention: Attention,
+    norm2: LayerNorm,
+    ffn: Mlp,
+}
+
+impl EncoderLayer {
+    pub fn new(dim: usize, heads: usize, ffn: usize, vb: VarBuilder) -> Result<EncoderLayer> {
+        Ok(EncoderLayer {
+            norm1: LayerNorm::new(dim, vb.pp("norm1"))?,
+            attention: Attention::new(dim, heads, vb.pp("attention"))?,
+            norm2: LayerNorm::new(dim, vb.pp("norm2"))?,
+            ffn: Mlp::new(dim, ffn, dim, vb.pp("ffn"))?,
+        })
+    }
+
+    pub fn forward(&self, x: &Tensor, mask: &Tensor) -> Result<Tensor> {
+        let h = self.norm1.forward(x)?;
+        let x = (x + self.attention.forward(&h, &h, mask)?)?;
+        let h = self.norm2.forward(&x)?;
+        &x + self.ffn.forward(&h)?
+    }
+}

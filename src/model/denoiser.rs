@@ -1,0 +1,61 @@
+//! The denoiser (paper Sec. III-E; LED's core): predicts the noise in a noisy future trajectory,
+//! conditioned on the diffusion step and the context C (agent, map and type features). Its layers
+//! are LED's "concat-squash" linears, out = W·x ⊙ σ(G·c) + B·c, with c = [C, β, sin β, cos β]
+//! (LED conditions on β_t itself). Widths are chosen for a CPU (LED: 512/256/128).
+
+use super::blocks::apply;
+use candle_core::{D, Result, Tensor};
+use candle_nn::{Linear, VarBuilder, linear, linear_no_bias};
+
+struct Squash {
+    layer: Linear,
+    gate: Linear,
+    shift: Linear,
+}
+
+impl Squash {
+    fn new(input: usize, output: usize, context: usize, vb: VarBuilder) -> Result<Squash> {
+        Ok(Squash {
+            layer: linear(input, output, vb.pp("layer"))?,
+            gate: linear(context, output, vb.pp("gate"))?,
+            shift: linear_no_bias(context, output, vb.pp("shift"))?,
+        })
+    }
+
+    fn forward(&self, x: &Tensor, c: &Tensor) -> Result<Tensor> {
+        apply(&self.layer, x)?.mul(&candle_nn::ops::sigmoid(&apply(&self.gate, c)?)?)? + apply(&self.shift, c)?
+    }
+}
+
+pub struct Denoiser {
+    layers: Vec<Squash>,
+}
+
+impl Denoiser {
+    /// `values` = T_f · 2, `context` = the width of C.
+    pub fn new(values: usize, hidden: usize, context: usize, vb: VarBuilder) -> Result<Denoiser> {
+        let c = context + 3;
+        let layers = vec![
+            Squash::new(values, hidden, c, vb.pp("squash0"))?,
+            Squash::new(hidden, hidden, c, vb.pp("squash1"))?,
+            Squash::new(hidden, values, c, vb.pp("squash2"))?,
+        ];
+        Ok(Denoiser { layers })
+    }
+
+    /// Noise for `y` [n, K, values] at steps with betas `beta` [n], context `context` [n, ctx].
+    pub fn forward(&self, y: &Tensor, beta: &Tensor, context: &Tensor) -> Result<Tensor> {
+        let (n, k, values) = y.dims3()?;
+        let beta = beta.unsqueeze(1)?;
+        let c = Tensor::cat(&[context, &beta, &beta.sin()?, &beta.cos()?], D::Minus1)?;
+        let c = c.unsqueeze(1)?.broadcast_as((n, k, c.dim(1)?))?.contiguous()?.reshape((n * k, ()))?;
+        let mut x = y.reshape((n * k, values))?;
+        for (i, layer) in self.layers.iter().enumerate() {
+            x = layer.forward(&x, &c)?;
+            if i + 1 < self.layers.len() {
+                x = x.relu()?;
+            }
+        }
+        x.reshape((n, k, values))
+    }
+}

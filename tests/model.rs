@@ -1,0 +1,153 @@
+//! The model's parts on tiny configurations: shapes, masks, gradients for every weight, save and
+//! load, a short overfit, Heun against the closed form, and the acceleration bound.
+
+use candle_core::{DType, Device, Tensor, Var};
+use candle_nn::{Optimizer, VarBuilder, VarMap};
+use parkdiffusion::model::batch::Batch;
+use parkdiffusion::model::kinematics::{G, Kinematics, MU, bound};
+use parkdiffusion::model::{Config, ParkDiffusion};
+use parkdiffusion::sample::{SampleConfig, SampleSet, Split, build_set};
+use parkdiffusion::sim::{SimConfig, simulate_recording};
+
+fn samples() -> SampleSet {
+    let cfg = SimConfig { recordings: 1, minutes: 0.5, warmup_s: 90.0, ..SimConfig::default() };
+    let rec = simulate_recording(&cfg, 0).0;
+    build_set(&[rec], &SampleConfig::default(), Split { train: vec!["DJI_0001".into()], val: vec![] }).unwrap().0
+}
+
+fn tiny(set: &SampleSet) -> Config {
+    Config { dim: 16, heads: 2, hidden: 32, modes: 3, ..Config::new(set.config.clone()) }
+}
+
+fn model(set: &SampleSet) -> (VarMap, ParkDiffusion) {
+    let varmap = VarMap::new();
+    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+    let m = ParkDiffusion::new(tiny(set), vb).unwrap();
+    (varmap, m)
+}
+
+fn batch(set: &SampleSet, picks: &[usize], soft: usize, hard: usize) -> Batch {
+    let chosen: Vec<_> = picks.iter().map(|&i| &set.samples[i]).collect();
+    Batch::new(set, &chosen, soft, hard, &Device::Cpu).unwrap()
+}
+
+#[test]
+fn outputs_have_the_right_shapes_and_probabilities() {
+    let set = samples();
+    let (_, m) = model(&set);
+    let b = batch(&set, &[0, 1, 2], 64, 48);
+    let out = m.predict(&b, None).unwrap();
+    let agents = b.agent_mask.dim(1).unwrap();
+    assert_eq!(out.trajectories.dims(), &[3, agents, 3, 10, 2]);
+    let sums: Vec<Vec<f32>> = out.probabilities.sum(2).unwrap().to_vec2().unwrap();
+    assert!(sums.iter().flatten().all(|s| (s - 1.0).abs() < 1e-5));
+    let values: Vec<f32> = out.trajectories.flatten_all().unwrap().to_vec1().unwrap();
+    assert!(values.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn padding_never_changes_real_agents() {
+    let set = samples();
+    let (_, m) = model(&set);
+    // The sample with the fewest agents, alone and beside the one with the most.
+    let order: Vec<usize> = {
+        let mut v: Vec<usize> = (0..set.samples.len()).collect();
+        v.sort_by_key(|&i| set.samples[i].agents.len());
+        v
+    };
+    let (small, big) = (order[0], order[order.len() - 1]);
+    assert!(set.samples[big].agents.len() > set.samples[small].agents.len());
+    let n = set.samples[small].agents.len();
+    let alone = m.predict(&batch(&set, &[small], 64, 48), None).unwrap();
+    let beside = m.predict(&batch(&set, &[small, big], 80, 60), None).unwrap();
+    let a = alone.trajectories.narrow(1, 0, n).unwrap();
+    let b = beside.trajectories.narrow(0, 0, 1).unwrap().narrow(1, 0, n).unwrap();
+    let diff = (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+    assert!(diff < 1e-4, "padding moved a real agent's prediction by {diff}");
+}
+
+#[test]
+fn no_polylines_at_all_is_fine() {
+    let set = samples();
+    let (_, m) = model(&set);
+    let out = m.predict(&batch(&set, &[0], 0, 0), None).unwrap();
+    let values: Vec<f32> = out.trajectories.flatten_all().unwrap().to_vec1().unwrap();
+    assert!(values.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn every_weight_receives_a_gradient() {
+    let set = samples();
+    let (varmap, m) = model(&set);
+    let b = batch(&set, &[0, 1, 2, 3], 64, 48);
+    let n = b.agent_mask.elem_count();
+    let t: Vec<usize> = (0..n).map(|i| i % 100).collect();
+    let noise = Tensor::randn(0f32, 1.0, (n, 20), &Device::Cpu).unwrap();
+    let loss = (m.denoising_loss(&b, &t, &noise).unwrap() + m.proposal_loss(&b).unwrap()).unwrap();
+    let grads = loss.backward().unwrap();
+    let data = varmap.data().lock().unwrap();
+    let mut missing = Vec::new();
+    for (name, var) in data.iter() {
+        let norm = grads.get(var.as_tensor()).map(|g| g.sqr().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap());
+        if norm.is_none_or(|n| n == 0.0) {
+            missing.push(name.clone());
+        }
+    }
+    missing.sort();
+    assert!(missing.is_empty(), "no gradient reaches: {missing:?}");
+}
+
+#[test]
+fn save_then_load_gives_identical_outputs() {
+    let set = samples();
+    let (varmap, m) = model(&set);
+    let dir = std::env::temp_dir().join(format!("pd-model-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("model.safetensors");
+    varmap.save(&path).unwrap();
+    let vb = unsafe { VarBuilder::from_mmaped_safetensors(&[&path], DType::F32, &Device::Cpu).unwrap() };
+    let loaded = ParkDiffusion::new(tiny(&set), vb).unwrap();
+    let b = batch(&set, &[0, 1], 64, 48);
+    let (x, y) = (m.predict(&b, None).unwrap(), loaded.predict(&b, None).unwrap());
+    let diff = (x.trajectories - y.trajectories).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+    assert_eq!(diff, 0.0);
+}
+
+#[test]
+fn a_short_overfit_lowers_the_loss() {
+    let set = samples();
+    let (varmap, m) = model(&set);
+    let b = batch(&set, &[0, 1], 64, 48);
+    let vars: Vec<Var> = varmap.all_vars();
+    let mut opt = candle_nn::AdamW::new(vars, candle_nn::ParamsAdamW { lr: 3e-3, ..Default::default() }).unwrap();
+    let first = m.proposal_loss(&b).unwrap().to_scalar::<f32>().unwrap();
+    for _ in 0..40 {
+        let loss = m.proposal_loss(&b).unwrap();
+        opt.backward_step(&loss).unwrap();
+    }
+    let last = m.proposal_loss(&b).unwrap().to_scalar::<f32>().unwrap();
+    assert!(last < 0.7 * first, "loss {first} -> {last}");
+}
+
+#[test]
+fn heun_matches_the_closed_form_and_the_bound_holds() {
+    let varmap = VarMap::new();
+    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+    let kin = Kinematics::new(8, 0.4, vb).unwrap();
+    // A constant control well inside the bound (|u| = 1 m/s², where tanh barely bends it).
+    let u = Tensor::new(&[[[[0.6f32, -0.8]; 10]]], &Device::Cpu).unwrap();
+    let v0 = Tensor::new(&[[2.0f32, 1.0]], &Device::Cpu).unwrap();
+    let p: Vec<Vec<f32>> = kin.point_mass(&u, &v0).unwrap().reshape((10, 2)).unwrap().to_vec2().unwrap();
+    let bounded: Vec<f32> = bound(&u, MU * G).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    let (ux, uy) = (bounded[0] as f64, bounded[1] as f64);
+    for (k, row) in p.iter().enumerate() {
+        let t = 0.4 * (k + 1) as f64;
+        let (x, y) = (2.0 * t + 0.5 * ux * t * t, 1.0 * t + 0.5 * uy * t * t);
+        assert!((row[0] as f64 - x).abs() < 1e-4 && (row[1] as f64 - y).abs() < 1e-4, "step {k}: {row:?} vs ({x}, {y})");
+    }
+    let huge = Tensor::new(&[[300.0f32, -400.0], [1e6, 1e6]], &Device::Cpu).unwrap();
+    let b: Vec<Vec<f32>> = bound(&huge, MU * G).unwrap().to_vec2().unwrap();
+    for r in b {
+        assert!((r[0] as f64).hypot(r[1] as f64) <= MU * G + 1e-4);
+    }
+}
