@@ -13,5 +13,6 @@ pub mod predict;
 pub mod sample;
 pub mod scene;
 pub mod sim;
+pub mod train;
 
 pub use error::{Error, Result};

@@ -22,5 +22,5 @@ impl AgentPrediction {
 pub trait Predictor: Sync {
     fn name(&self) -> String;
     /// One prediction per agent of `sample`, in the order of `sample.agents`.
-    fn predict(&self, set: &SampleSet, sample: &Sample) -> Vec<AgentPrediction>;
+    fn predict(&self, set: &SampleSet, sample: &Sample) -> crate::Result<Vec<AgentPrediction>>;
 }

@@ -11,9 +11,9 @@ impl Predictor for ConstantVelocity {
         "cv".into()
     }
 
-    fn predict(&self, set: &SampleSet, sample: &Sample) -> Vec<AgentPrediction> {
+    fn predict(&self, set: &SampleSet, sample: &Sample) -> crate::Result<Vec<AgentPrediction>> {
         let (dt, future) = (set.config.dt as f32, set.config.future);
-        sample
+        Ok(sample
             .agents
             .iter()
             .map(|a| {
@@ -22,6 +22,6 @@ impl Predictor for ConstantVelocity {
                 let (s, c) = h.sin_cos();
                 AgentPrediction::single((1..=future).map(|j| [x + v * c * dt * j as f32, y + v * s * dt * j as f32]).collect())
             })
-            .collect()
+            .collect())
     }
 }

@@ -165,9 +165,9 @@ impl Predictor for Ekf {
         "ekf".into()
     }
 
-    fn predict(&self, set: &SampleSet, sample: &Sample) -> Vec<AgentPrediction> {
+    fn predict(&self, set: &SampleSet, sample: &Sample) -> crate::Result<Vec<AgentPrediction>> {
         let (dt, future) = (set.config.dt, set.config.future);
-        sample
+        Ok(sample
             .agents
             .iter()
             .map(|a| {
@@ -181,7 +181,7 @@ impl Predictor for Ekf {
                         .collect(),
                 )
             })
-            .collect()
+            .collect())
     }
 }
 

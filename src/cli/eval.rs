@@ -5,28 +5,35 @@ use super::data::load_samples;
 use parkdiffusion::baselines::{ConstantVelocity, Ekf};
 use parkdiffusion::eval::evaluate;
 use parkdiffusion::eval::report::{DataInfo, Report, markdown, predictor_report};
+use parkdiffusion::model::ParkDiffusion;
+use parkdiffusion::model::predictor::ModelPredictor;
 use parkdiffusion::predict::Predictor;
 use parkdiffusion::sample::SplitName;
+use parkdiffusion::train::checkpoint::load_model;
 use parkdiffusion::{Error, Result};
 use std::path::PathBuf;
 
-fn predictor(name: &str) -> Result<Box<dyn Predictor>> {
-    match name {
-        "cv" => Ok(Box::new(ConstantVelocity)),
-        "ekf" => Ok(Box::new(Ekf)),
-        other => Err(Error::Invalid(format!("--predictor: unknown predictor `{other}` (known: cv, ekf)"))),
+fn predictor<'a>(name: &str, model: Option<&'a ParkDiffusion>) -> Result<Box<dyn Predictor + 'a>> {
+    match (name, model) {
+        ("cv", _) => Ok(Box::new(ConstantVelocity)),
+        ("ekf", _) => Ok(Box::new(Ekf)),
+        ("model", Some(m)) => Ok(Box::new(ModelPredictor::new(m, "model"))),
+        ("model", None) => Err(Error::Invalid("--predictor model needs --model DIR".into())),
+        (other, _) => Err(Error::Invalid(format!("--predictor: unknown predictor `{other}` (known: cv, ekf, model)"))),
     }
 }
 
 pub fn run(
     names: &[String],
+    model: Option<PathBuf>,
     data: Option<PathBuf>,
     samples: Option<PathBuf>,
     split: SplitName,
     json: Option<PathBuf>,
     dump: Option<PathBuf>,
 ) -> Result<()> {
-    let predictors = names.iter().map(|n| predictor(n)).collect::<Result<Vec<_>>>()?;
+    let loaded = model.as_deref().map(load_model).transpose()?;
+    let predictors = names.iter().map(|n| predictor(n, loaded.as_ref().map(|(m, _)| m))).collect::<Result<Vec<_>>>()?;
     let (set, hash) = load_samples(data, samples)?;
     let mut dump_file = dump.as_ref().map(|p| parkdiffusion::error::create_file(p)).transpose()?;
     let mut reports = Vec::new();

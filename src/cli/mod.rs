@@ -5,6 +5,7 @@ mod data;
 mod eval;
 mod inspect;
 mod samples;
+mod train;
 
 use clap::{Parser, Subcommand};
 use parkdiffusion::Result;
@@ -60,11 +61,28 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Train ParkDiffusion (two stages) and write a checkpoint directory.
+    Train {
+        /// A sample cache written by `samples`; default: the built-in simulated set.
+        #[arg(long)]
+        samples: Option<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+        /// A JSON file with training settings (see `TrainConfig`).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Continue the checkpoint in --out.
+        #[arg(long)]
+        resume: bool,
+    },
     /// Score predictors with the paper's metrics (Table I and Table V layouts).
     Eval {
-        /// Predictors, comma-separated: cv, ekf.
+        /// Predictors, comma-separated: cv, ekf, model (with --model).
         #[arg(long, value_delimiter = ',', default_value = "cv,ekf")]
         predictor: Vec<String>,
+        /// A trained model directory, for `--predictor model`.
+        #[arg(long)]
+        model: Option<PathBuf>,
         /// A DLP directory (samples are built from it, or read from its samples.bin).
         /// Default: the built-in simulated set in data/dlp-sim, generated on first use.
         #[arg(long)]
@@ -92,6 +110,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Simulate { out, recordings, minutes, seed } => data::simulate(&out, recordings, minutes, seed),
         Command::Inspect { format: Format::Dlp, dir, json } => inspect::run(&dir, json),
         Command::Samples { data, out, config, val, json } => samples::run(&data, &out, config.as_deref(), &val, json.as_deref()),
-        Command::Eval { predictor, data, samples, split, json, dump } => eval::run(&predictor, data, samples, split, json, dump),
+        Command::Train { samples, out, config, resume } => train::run(samples, &out, config.as_deref(), resume),
+        Command::Eval { predictor, model, data, samples, split, json, dump } => {
+            eval::run(&predictor, model, data, samples, split, json, dump)
+        }
     }
 }

@@ -125,12 +125,12 @@ pub fn evaluate(
     let bar = progress(chosen.len() as u64, &name);
     let (evaluation, lines) = chosen
         .par_iter()
-        .map(|&(index, sample)| {
+        .map(|&(index, sample)| -> Result<(Evaluation, Vec<String>)> {
             let mut e = Evaluation { samples: 1, ..Default::default() };
             let bucket = bucket_of(sample.agents.len());
             *e.bucket_samples.entry(bucket).or_default() += 1;
             let mut lines = Vec::new();
-            for (agent, pred) in sample.agents.iter().zip(predictor.predict(set, sample)) {
+            for (agent, pred) in sample.agents.iter().zip(predictor.predict(set, sample)?) {
                 let Some(group) = Group::of(agent.agent_type.class()) else {
                     continue;
                 };
@@ -160,15 +160,15 @@ pub fn evaluate(
                 }
             }
             bar.inc(1);
-            (e, lines)
+            Ok((e, lines))
         })
-        .reduce(
+        .try_reduce(
             || (Evaluation::default(), Vec::new()),
             |(a, mut la), (b, lb)| {
                 la.extend(lb);
-                (a.merge(b), la)
+                Ok((a.merge(b), la))
             },
-        );
+        )?;
     bar.finish_and_clear();
     if let Some(out) = dump {
         for line in lines {

@@ -16,6 +16,7 @@ pub mod denoiser;
 pub mod initializer;
 pub mod kinematics;
 pub mod map_encoder;
+pub mod predictor;
 pub mod schedule;
 pub mod type_embedding;
 

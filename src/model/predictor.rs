@@ -1,0 +1,56 @@
+//! The model behind the shared [`Predictor`] interface, so that `eval` scores it like the
+//! baselines. K (up to the trained value) and the number of denoising steps are inference-time
+//! settings; modes come out most probable first.
+
+use super::ParkDiffusion;
+use super::batch::Batch;
+use crate::predict::{AgentPrediction, Predictor};
+use crate::sample::{Sample, SampleSet};
+use candle_core::Device;
+
+pub struct ModelPredictor<'a> {
+    pub model: &'a ParkDiffusion,
+    pub modes: usize,
+    pub steps: usize,
+    pub name: String,
+}
+
+impl<'a> ModelPredictor<'a> {
+    pub fn new(model: &'a ParkDiffusion, name: &str) -> ModelPredictor<'a> {
+        let (modes, steps) = (model.config.modes, model.config.leapfrog_steps);
+        ModelPredictor { model, modes, steps, name: name.to_string() }
+    }
+
+    fn run(&self, set: &SampleSet, sample: &Sample) -> candle_core::Result<Vec<AgentPrediction>> {
+        let cfg = &self.model.config.sample;
+        let batch = Batch::new(set, &[sample], cfg.max_soft, cfg.max_hard, &Device::Cpu)?;
+        let out = self.model.predict(&batch, Some(self.steps))?;
+        let trajectories: Vec<Vec<Vec<f32>>> = out.trajectories.squeeze(0)?.flatten_from(2)?.to_vec3()?;
+        let probabilities: Vec<Vec<f32>> = out.probabilities.squeeze(0)?.to_vec2()?;
+        Ok(sample
+            .agents
+            .iter()
+            .enumerate()
+            .map(|(i, _)| {
+                let mut order: Vec<usize> = (0..probabilities[i].len()).collect();
+                order.sort_by(|&a, &b| probabilities[i][b].total_cmp(&probabilities[i][a]));
+                order.truncate(self.modes.max(1));
+                let total: f32 = order.iter().map(|&k| probabilities[i][k]).sum();
+                AgentPrediction {
+                    modes: order.iter().map(|&k| trajectories[i][k].chunks(2).map(|p| [p[0], p[1]]).collect()).collect(),
+                    probabilities: order.iter().map(|&k| probabilities[i][k] / total.max(1e-12)).collect(),
+                }
+            })
+            .collect())
+    }
+}
+
+impl Predictor for ModelPredictor<'_> {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+
+    fn predict(&self, set: &SampleSet, sample: &Sample) -> crate::Result<Vec<AgentPrediction>> {
+        self.run(set, sample).map_err(|e| crate::Error::Invalid(format!("model {}: {e}", self.name)))
+    }
+}

@@ -1,0 +1,80 @@
+//! Checkpoints: a directory with `config.json` (the model configuration, the training settings,
+//! where the weights came from, and how far training got) and `model.safetensors` (the weights,
+//! keyed by the model's `vb.pp` names). One struct serves training and inference.
+
+use super::TrainConfig;
+use crate::model::{Config, ParkDiffusion};
+use crate::{Error, Result};
+use candle_core::{DType, Device};
+use candle_nn::VarBuilder;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+pub const CONFIG: &str = "config.json";
+pub const WEIGHTS: &str = "model.safetensors";
+
+/// Where a model's weights came from, so that every number names its model and data.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    pub seed: u64,
+    pub git_commit: String,
+    pub data_hash: String,
+    pub train_recordings: Vec<String>,
+    pub val_recordings: Vec<String>,
+}
+
+/// How far training got: the stage (1 denoiser, 2 initializer) and the epochs done in it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    pub stage: u8,
+    pub epochs_done: usize,
+    pub seconds: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Checkpoint {
+    pub model: Config,
+    pub training: TrainConfig,
+    pub provenance: Provenance,
+    pub progress: Progress,
+    /// Validation figures after each epoch of stage 2.
+    pub history: Vec<EpochLog>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpochLog {
+    pub stage: u8,
+    pub epoch: usize,
+    pub train_loss: f64,
+    pub val_min_ade: Option<f64>,
+    pub val_min_fde: Option<f64>,
+    pub val_miss_rate: Option<f64>,
+}
+
+pub fn read_checkpoint(dir: &Path) -> Result<Checkpoint> {
+    let path = dir.join(CONFIG);
+    let text = crate::error::read_file(&path)?;
+    serde_json::from_slice(&text)
+        .map_err(|e| Error::format(&path, format!("line {} column {}", e.line(), e.column()), e.to_string()))
+}
+
+pub fn write_checkpoint(dir: &Path, checkpoint: &Checkpoint) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let path = dir.join(CONFIG);
+    let text = serde_json::to_string_pretty(checkpoint).expect("checkpoints serialise");
+    std::fs::write(&path, text).map_err(|e| Error::io(&path, e))
+}
+
+/// Loads a trained model from `dir` for inference.
+pub fn load_model(dir: &Path) -> Result<(ParkDiffusion, Checkpoint)> {
+    let checkpoint = read_checkpoint(dir)?;
+    let weights = dir.join(WEIGHTS);
+    if !weights.exists() {
+        return Err(Error::format(&weights, "file", "missing: the checkpoint has no weights"));
+    }
+    let model_err = |e: candle_core::Error| Error::format(&weights, "weights", e.to_string());
+    // Safety: the file is memory-mapped read-only and not modified while the model lives.
+    let vb = unsafe { VarBuilder::from_mmaped_safetensors(&[&weights], DType::F32, &Device::Cpu) }.map_err(model_err)?;
+    let model = ParkDiffusion::new(checkpoint.model.clone(), vb).map_err(model_err)?;
+    Ok((model, checkpoint))
+}

@@ -1,0 +1,296 @@
+//! Two-stage training (paper Sec. III-F, after LED): stage 1 trains the encoders and the denoiser
+//! to predict the noise in noised ground truth; stage 2 freezes the denoiser and trains the rest —
+//! initializer, kinematic layers, encoders — through the frozen leapfrog steps, with the weighted
+//! min-over-K distance plus the cross-entropy of the mode probabilities. AdamW with a per-epoch
+//! exponential learning-rate decay, global gradient-norm clipping, a seed for everything random,
+//! a progress bar with loss and ETA, validation figures after each stage-2 epoch, and a
+//! checkpoint after every epoch that `--resume` continues from.
+
+pub mod checkpoint;
+
+use crate::eval::{Group, evaluate};
+use crate::model::batch::Batch;
+use crate::model::predictor::ModelPredictor;
+use crate::model::{Components, Config, ParkDiffusion};
+use crate::sample::{Sample, SampleSet, SplitName};
+use crate::{Error, Result};
+use candle_core::{DType, Device, Tensor, Var};
+use candle_nn::{AdamW, Optimizer, ParamsAdamW, VarBuilder, VarMap};
+use checkpoint::{Checkpoint, EpochLog, Progress, Provenance, WEIGHTS, write_checkpoint};
+use rand::rngs::StdRng;
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::time::Instant;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct TrainConfig {
+    pub seed: u64,
+    pub components: Components,
+    pub dim: usize,
+    pub heads: usize,
+    pub hidden: usize,
+    pub modes: usize,
+    pub batch_size: usize,
+    pub denoiser_epochs: usize,
+    pub initializer_epochs: usize,
+    pub learning_rate: f64,
+    /// The learning rate is multiplied by this after every epoch.
+    pub decay: f64,
+    pub weight_decay: f64,
+    /// Gradients are scaled down to this global norm.
+    pub clip: f64,
+    /// Train on at most this many samples per epoch (drawn anew each epoch); all when absent.
+    pub samples_per_epoch: Option<usize>,
+    /// Validation samples scored after each stage-2 epoch.
+    pub val_samples: usize,
+}
+
+impl Default for TrainConfig {
+    fn default() -> TrainConfig {
+        TrainConfig {
+            seed: 7,
+            components: Components { map: true, types: true, kinematics: true },
+            dim: 64,
+            heads: 4,
+            hidden: 128,
+            modes: 6,
+            batch_size: 32,
+            denoiser_epochs: 4,
+            initializer_epochs: 6,
+            learning_rate: 1e-3,
+            decay: 0.8,
+            weight_decay: 1e-4,
+            clip: 5.0,
+            samples_per_epoch: None,
+            val_samples: 2000,
+        }
+    }
+}
+
+impl TrainConfig {
+    fn model(&self, set: &SampleSet) -> Config {
+        Config {
+            components: self.components,
+            dim: self.dim,
+            heads: self.heads,
+            hidden: self.hidden,
+            modes: self.modes,
+            ..Config::new(set.config.clone())
+        }
+    }
+}
+
+fn candle(e: candle_core::Error) -> Error {
+    Error::Invalid(format!("training: {e}"))
+}
+
+/// Initialises every weight from `seed`, in name order, so that training is repeatable (candle's
+/// CPU generator cannot be seeded): matrices and kernels uniform in ±1/√fan-in, biases uniform in
+/// ±0.05, embeddings standard normal; layer-norm weights stay 1 and their biases 0.
+fn seed_weights(varmap: &VarMap, seed: u64) -> Result<()> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let data = varmap.data().lock().expect("the variable map is not poisoned");
+    let mut names: Vec<&String> = data.keys().collect();
+    names.sort();
+    for name in names {
+        let var = &data[name];
+        let dims = var.dims().to_vec();
+        if name.contains("norm") {
+            continue;
+        }
+        let n: usize = dims.iter().product();
+        let values: Vec<f32> = if name.ends_with("table.weight") {
+            (0..n).map(|_| StandardNormal.sample(&mut rng)).collect()
+        } else {
+            let bound = if dims.len() >= 2 { 1.0 / (dims[1..].iter().product::<usize>() as f32).sqrt() } else { 0.05 };
+            (0..n).map(|_| rng.random_range(-bound..=bound)).collect()
+        };
+        var.set(&Tensor::from_vec(values, dims, &Device::Cpu).map_err(candle)?).map_err(candle)?;
+    }
+    Ok(())
+}
+
+/// Clips the gradients of `vars` to a global norm of `clip`; returns the norm before.
+fn clip_gradients(grads: &mut candle_core::backprop::GradStore, vars: &[Var], clip: f64) -> Result<f64> {
+    let mut total = 0.0;
+    for v in vars {
+        if let Some(g) = grads.get(v.as_tensor()) {
+            total += g.sqr().and_then(|s| s.sum_all()).and_then(|s| s.to_scalar::<f32>()).map_err(candle)? as f64;
+        }
+    }
+    let norm = total.sqrt();
+    if norm > clip {
+        let scale = clip / norm;
+        for v in vars {
+            if let Some(g) = grads.remove(v.as_tensor()) {
+                grads.insert(v.as_tensor(), (g * scale).map_err(candle)?);
+            }
+        }
+    }
+    Ok(norm)
+}
+
+/// The variables a stage trains: stage 1 everything but the initializer and kinematic layers,
+/// stage 2 everything but the denoiser.
+fn stage_vars(varmap: &VarMap, stage: u8) -> Vec<Var> {
+    let data = varmap.data().lock().expect("the variable map is not poisoned");
+    let mut named: Vec<(&String, &Var)> = data.iter().collect();
+    named.sort_by_key(|(n, _)| n.as_str());
+    let proposal = |n: &str| n.starts_with("initializer.") || n.starts_with("kinematics.");
+    named
+        .into_iter()
+        .filter(|(n, _)| if stage == 1 { !proposal(n) } else { !n.starts_with("denoiser.") })
+        .map(|(_, v)| v.clone())
+        .collect()
+}
+
+/// The commit of the working tree, or "unknown" outside a git checkout.
+fn git_commit() -> String {
+    std::process::Command::new("git")
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// Trains a model on the training split of `set` (content hash `hash`) into `out`; with `resume`,
+/// continues the checkpoint there.
+pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume: bool) -> Result<Checkpoint> {
+    let train: Vec<&Sample> = set.of_split(SplitName::Train).collect();
+    if train.is_empty() {
+        return Err(Error::Invalid("the training split holds no samples".into()));
+    }
+    let mut varmap = VarMap::new();
+    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+    let model = ParkDiffusion::new(cfg.model(set), vb).map_err(candle)?;
+    let mut state = Checkpoint {
+        model: model.config.clone(),
+        training: cfg.clone(),
+        provenance: Provenance {
+            seed: cfg.seed,
+            git_commit: git_commit(),
+            data_hash: hash.to_string(),
+            train_recordings: set.split.train.clone(),
+            val_recordings: set.split.val.clone(),
+        },
+        progress: Progress { stage: 1, epochs_done: 0, seconds: 0.0 },
+        history: Vec::new(),
+    };
+    if resume {
+        let previous = checkpoint::read_checkpoint(out)?;
+        if previous.model != state.model || previous.provenance.data_hash != hash {
+            return Err(Error::Invalid(format!("--resume: {} was trained with another configuration or data", out.display())));
+        }
+        varmap.load(out.join(WEIGHTS)).map_err(candle)?;
+        state = previous;
+    } else {
+        seed_weights(&varmap, cfg.seed)?;
+    }
+    let started = Instant::now() - std::time::Duration::from_secs_f64(state.progress.seconds);
+    for stage in [1u8, 2] {
+        let epochs = if stage == 1 { cfg.denoiser_epochs } else { cfg.initializer_epochs };
+        let done = match state.progress.stage.cmp(&stage) {
+            std::cmp::Ordering::Less => 0,
+            std::cmp::Ordering::Equal => state.progress.epochs_done,
+            std::cmp::Ordering::Greater => epochs,
+        };
+        let vars = stage_vars(&varmap, stage);
+        let params = ParamsAdamW {
+            lr: cfg.learning_rate * cfg.decay.powi(done as i32),
+            weight_decay: cfg.weight_decay,
+            ..Default::default()
+        };
+        let mut opt = AdamW::new(vars.clone(), params).map_err(candle)?;
+        for epoch in done..epochs {
+            let loss = run_epoch(&model, set, &train, cfg, stage, epoch, &vars, &mut opt)?;
+            opt.set_learning_rate(opt.learning_rate() * cfg.decay);
+            let mut log = EpochLog { stage, epoch, train_loss: loss, val_min_ade: None, val_min_fde: None, val_miss_rate: None };
+            if stage == 2 {
+                validate(&model, set, cfg, &mut log)?;
+            }
+            eprintln!(
+                "stage {stage} epoch {} of {epochs}: loss {loss:.4}{}",
+                epoch + 1,
+                log.val_min_fde.map_or(String::new(), |f| format!(", val minFDE {f:.3}"))
+            );
+            state.history.push(log);
+            state.progress = Progress { stage, epochs_done: epoch + 1, seconds: started.elapsed().as_secs_f64() };
+            std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+            varmap.save(out.join(WEIGHTS)).map_err(candle)?;
+            write_checkpoint(out, &state)?;
+        }
+        if state.progress.stage <= stage {
+            state.progress = Progress { stage: stage + 1, epochs_done: 0, seconds: started.elapsed().as_secs_f64() };
+        }
+    }
+    state.progress = Progress { stage: 2, epochs_done: cfg.initializer_epochs, seconds: started.elapsed().as_secs_f64() };
+    varmap.save(out.join(WEIGHTS)).map_err(candle)?;
+    write_checkpoint(out, &state)?;
+    Ok(state)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_epoch(
+    model: &ParkDiffusion,
+    set: &SampleSet,
+    train: &[&Sample],
+    cfg: &TrainConfig,
+    stage: u8,
+    epoch: usize,
+    vars: &[Var],
+    opt: &mut AdamW,
+) -> Result<f64> {
+    // One generator per (seed, stage, epoch): resuming replays the same epochs.
+    let mut rng = StdRng::seed_from_u64(cfg.seed ^ ((stage as u64) << 32) ^ epoch as u64);
+    let mut order: Vec<&Sample> = train.to_vec();
+    order.shuffle(&mut rng);
+    order.truncate(cfg.samples_per_epoch.unwrap_or(order.len()));
+    let batches: Vec<&[&Sample]> = order.chunks(cfg.batch_size.max(1)).collect();
+    let bar = crate::eval::progress(batches.len() as u64, &format!("stage {stage}"));
+    let (mut sum, mut count) = (0.0, 0usize);
+    let s = &model.config.sample;
+    for chunk in batches {
+        let batch = Batch::new(set, chunk, s.max_soft, s.max_hard, &Device::Cpu).map_err(candle)?;
+        let loss = if stage == 1 {
+            let n = batch.agent_mask.elem_count();
+            let t: Vec<usize> = (0..n).map(|_| rng.random_range(0..model.config.diffusion_steps)).collect();
+            let noise: Vec<f32> = (0..n * s.future * 2).map(|_| StandardNormal.sample(&mut rng)).collect();
+            let noise = Tensor::from_vec(noise, (n, s.future * 2), &Device::Cpu).map_err(candle)?;
+            model.denoising_loss(&batch, &t, &noise)
+        } else {
+            model.proposal_loss(&batch)
+        }
+        .map_err(candle)?;
+        let value = loss.to_scalar::<f32>().map_err(candle)? as f64;
+        let mut grads = loss.backward().map_err(candle)?;
+        clip_gradients(&mut grads, vars, cfg.clip)?;
+        opt.step(&grads).map_err(candle)?;
+        (sum, count) = (sum + value, count + 1);
+        bar.set_message(format!("stage {stage} loss {:.3}", sum / count as f64));
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok(sum / count.max(1) as f64)
+}
+
+/// Scores the model on the first `val_samples` validation samples (all agents).
+fn validate(model: &ParkDiffusion, set: &SampleSet, cfg: &TrainConfig, log: &mut EpochLog) -> Result<()> {
+    let val: Vec<Sample> = set.of_split(SplitName::Val).take(cfg.val_samples).cloned().collect();
+    if val.is_empty() {
+        return Ok(());
+    }
+    let subset =
+        SampleSet { config: set.config.clone(), recordings: set.recordings.clone(), split: set.split.clone(), samples: val };
+    let predictor = ModelPredictor::new(model, "model");
+    let e = evaluate(&subset, &predictor, SplitName::Val, None)?;
+    if let Some(s) = e.groups.get(&Group::All).and_then(|a| a.summary()) {
+        (log.val_min_ade, log.val_min_fde, log.val_miss_rate) = (Some(s.min_ade), Some(s.min_fde), Some(s.miss_rate));
+    }
+    Ok(())
+}

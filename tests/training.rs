@@ -1,0 +1,61 @@
+//! Two-stage training on a tiny configuration: it runs, writes a checkpoint that loads back and
+//! predicts the same, is repeatable for a seed, and resumes.
+
+use parkdiffusion::eval::{Group, evaluate};
+use parkdiffusion::model::predictor::ModelPredictor;
+use parkdiffusion::sample::{SampleConfig, SampleSet, Split, SplitName, build_set};
+use parkdiffusion::sim::{SimConfig, simulate_recording};
+use parkdiffusion::train::checkpoint::load_model;
+use parkdiffusion::train::{TrainConfig, train};
+
+fn samples() -> SampleSet {
+    let cfg = SimConfig { recordings: 2, minutes: 0.5, warmup_s: 90.0, ..SimConfig::default() };
+    let recs: Vec<_> = (0..2).map(|i| simulate_recording(&cfg, i).0).collect();
+    let names: Vec<String> = recs.iter().map(|r| r.name.clone()).collect();
+    build_set(&recs, &SampleConfig::default(), Split::by_tenths(&names)).unwrap().0
+}
+
+fn tiny() -> TrainConfig {
+    TrainConfig {
+        dim: 16,
+        heads: 2,
+        hidden: 32,
+        modes: 3,
+        batch_size: 8,
+        denoiser_epochs: 1,
+        initializer_epochs: 1,
+        samples_per_epoch: Some(48),
+        val_samples: 20,
+        ..TrainConfig::default()
+    }
+}
+
+#[test]
+fn training_writes_a_repeatable_checkpoint_that_predicts() {
+    let set = samples();
+    let base = std::env::temp_dir().join(format!("pd-train-{}", std::process::id()));
+    let (a, b) = (base.join("a"), base.join("b"));
+    let first = train(&set, "hash", &tiny(), &a, false).unwrap();
+    assert_eq!(first.history.len(), 2);
+    assert!(first.history[1].val_min_fde.is_some_and(|f| f.is_finite()));
+    assert_eq!(first.provenance.data_hash, "hash");
+    let second = train(&set, "hash", &tiny(), &b, false).unwrap();
+    assert_eq!(first.history, second.history, "the same seed trains the same model");
+    assert_eq!(std::fs::read(a.join("model.safetensors")).unwrap(), std::fs::read(b.join("model.safetensors")).unwrap());
+
+    let (model, checkpoint) = load_model(&a).unwrap();
+    assert_eq!(checkpoint, first);
+    let predictor = ModelPredictor::new(&model, "model");
+    let e = evaluate(&set, &predictor, SplitName::Val, None).unwrap();
+    let all = e.groups[&Group::All].summary().unwrap();
+    assert!(all.min_fde.is_finite() && all.agents > 0);
+
+    // Resuming a finished run trains nothing more and keeps the weights.
+    let before = std::fs::read(a.join("model.safetensors")).unwrap();
+    let resumed = train(&set, "hash", &tiny(), &a, true).unwrap();
+    assert_eq!(resumed.history.len(), 2);
+    assert_eq!(std::fs::read(a.join("model.safetensors")).unwrap(), before);
+    // …but not with other data.
+    assert!(train(&set, "other", &tiny(), &a, true).is_err());
+    std::fs::remove_dir_all(base).unwrap();
+}
