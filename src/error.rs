@@ -32,6 +32,13 @@ pub fn read_file(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).map_err(|e| Error::io(path, e))
 }
 
+/// Reads a JSON file into `T`, naming the file, line and column of any error.
+pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    let bytes = read_file(path)?;
+    serde_json::from_slice(&bytes)
+        .map_err(|e| Error::format(path, format!("line {} column {}", e.line(), e.column()), e.to_string()))
+}
+
 /// Creates a file for buffered writing, naming it on failure.
 pub fn create_file(path: &Path) -> Result<std::io::BufWriter<std::fs::File>> {
     std::fs::File::create(path).map(std::io::BufWriter::new).map_err(|e| Error::io(path, e))

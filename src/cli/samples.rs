@@ -34,14 +34,7 @@ struct Figures {
 }
 
 pub fn run(data: &Path, out: &Path, config: Option<&Path>, val: &[String], json: Option<&Path>) -> Result<()> {
-    let cfg: SampleConfig = match config {
-        Some(path) => {
-            let text = parkdiffusion::error::read_file(path)?;
-            serde_json::from_slice(&text)
-                .map_err(|e| Error::format(path, format!("line {} column {}", e.line(), e.column()), e.to_string()))?
-        }
-        None => SampleConfig::default(),
-    };
+    let cfg: SampleConfig = config.map(parkdiffusion::error::read_json).transpose()?.unwrap_or_default();
     let recordings = read_recordings(data)?;
     let names: Vec<String> = recordings.iter().map(|r| r.name.clone()).collect();
     let split = if val.is_empty() { Split::by_tenths(&names) } else { Split::with_val(&names, val)? };

@@ -45,6 +45,18 @@ pub const ENTRANCE_BOX: [Point; 2] = [[5.0, 70.0], [25.0, 80.0]];
 /// The gap in the north curb through which the entrance road passes.
 pub const ENTRANCE_GAP: [f64; 2] = [8.0, 21.0];
 
+impl Area {
+    /// [width, depth] of each stall.
+    fn stall_size(&self) -> [f64; 2] {
+        [(self.x[1] - self.x[0]) / self.cols as f64, (self.y[1] - self.y[0]) / self.rows as f64]
+    }
+
+    /// The y of the top edge of `row` (rows counted from the top).
+    fn row_top(&self, row: usize) -> f64 {
+        self.y[1] - row as f64 * self.stall_size()[1]
+    }
+}
+
 /// One stall: its centre, the heading that points from its aisle into it, its size and aisle.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Stall {
@@ -81,10 +93,9 @@ fn nearest_aisle(y: f64) -> (usize, f64) {
 pub fn stalls() -> Vec<Stall> {
     let mut out = Vec::new();
     for area in &AREAS {
-        let width = (area.x[1] - area.x[0]) / area.cols as f64;
-        let depth = (area.y[1] - area.y[0]) / area.rows as f64;
+        let [width, depth] = area.stall_size();
         for row in 0..area.rows {
-            let top = area.y[1] - row as f64 * depth;
+            let top = area.row_top(row);
             let bottom = top - depth;
             // A row opens onto the aisle nearest to one of its long sides.
             let (up_aisle, up) = nearest_aisle(top);
@@ -115,10 +126,9 @@ pub fn map() -> Map {
     let soft = |points: Vec<Point>| Polyline { constraint: Constraint::Soft, closed: false, points };
     let mut polylines = Vec::new();
     for area in &AREAS {
-        let width = (area.x[1] - area.x[0]) / area.cols as f64;
-        let depth = (area.y[1] - area.y[0]) / area.rows as f64;
+        let [width, depth] = area.stall_size();
         for row in 0..area.rows {
-            let top = area.y[1] - row as f64 * depth;
+            let top = area.row_top(row);
             for col in 0..=area.cols {
                 let x = area.x[0] + col as f64 * width;
                 polylines.push(soft(vec![[x, top], [x, top - depth]]));
