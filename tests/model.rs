@@ -151,3 +151,20 @@ fn heun_matches_the_closed_form_and_the_bound_holds() {
         assert!((r[0] as f64).hypot(r[1] as f64) <= MU * G + 1e-4);
     }
 }
+
+#[test]
+fn context_masking_hides_polylines_repeatably() {
+    use parkdiffusion::model::predictor::ModelPredictor;
+    use parkdiffusion::predict::Predictor;
+    let set = samples();
+    let (_, m) = model(&set);
+    let sample = set.samples.iter().find(|s| s.soft.len() + s.hard.len() > 20).expect("a sample with polylines");
+    let full = ModelPredictor::new(&m, "model").predict(&set, sample).unwrap();
+    let hidden = ModelPredictor { hide: 1.0, ..ModelPredictor::new(&m, "model") };
+    let (a, b) = (hidden.predict(&set, sample).unwrap(), hidden.predict(&set, sample).unwrap());
+    assert_eq!(a, b, "the same polylines are hidden each time");
+    assert_ne!(a, full, "hiding the map changes the prediction");
+    let mut none = sample.clone();
+    (none.soft, none.hard) = (Vec::new(), Vec::new());
+    assert_eq!(ModelPredictor::new(&m, "model").predict(&set, &none).unwrap(), a, "all hidden is no map at all");
+}

@@ -13,27 +13,33 @@ use parkdiffusion::train::checkpoint::load_model;
 use parkdiffusion::{Error, Result};
 use std::path::PathBuf;
 
-fn predictor<'a>(name: &str, model: Option<&'a ParkDiffusion>) -> Result<Box<dyn Predictor + 'a>> {
+fn predictor<'a>(name: &str, model: Option<&'a ParkDiffusion>, hide: f64) -> Result<Box<dyn Predictor + 'a>> {
     match (name, model) {
         ("cv", _) => Ok(Box::new(ConstantVelocity)),
         ("ekf", _) => Ok(Box::new(Ekf)),
-        ("model", Some(m)) => Ok(Box::new(ModelPredictor::new(m, "model"))),
+        ("model", Some(m)) => Ok(Box::new(ModelPredictor { hide, ..ModelPredictor::new(m, "model") })),
         ("model", None) => Err(Error::Invalid("--predictor model needs --model DIR".into())),
         (other, _) => Err(Error::Invalid(format!("--predictor: unknown predictor `{other}` (known: cv, ekf, model)"))),
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     names: &[String],
     model: Option<PathBuf>,
+    hide_percent: f64,
     data: Option<PathBuf>,
     samples: Option<PathBuf>,
     split: SplitName,
     json: Option<PathBuf>,
     dump: Option<PathBuf>,
 ) -> Result<()> {
+    if !(0.0..=100.0).contains(&hide_percent) {
+        return Err(Error::Invalid(format!("--hide-polylines must be a percentage in [0, 100], not {hide_percent}")));
+    }
     let loaded = model.as_deref().map(load_model).transpose()?;
-    let predictors = names.iter().map(|n| predictor(n, loaded.as_ref().map(|(m, _)| m))).collect::<Result<Vec<_>>>()?;
+    let model = loaded.as_ref().map(|(m, _)| m);
+    let predictors = names.iter().map(|n| predictor(n, model, hide_percent / 100.0)).collect::<Result<Vec<_>>>()?;
     let (set, hash) = load_samples(data, samples)?;
     let mut dump_file = dump.as_ref().map(|p| parkdiffusion::error::create_file(p)).transpose()?;
     let mut reports = Vec::new();

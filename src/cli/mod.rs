@@ -1,6 +1,7 @@
 //! Subcommands. Each parses its arguments, calls the library and prints a table for people (and
 //! writes JSON where asked); all errors come back as [`parkdiffusion::Error`].
 
+mod bench;
 mod data;
 mod eval;
 mod inspect;
@@ -75,6 +76,16 @@ enum Command {
         #[arg(long)]
         resume: bool,
     },
+    /// Latency and throughput of the model (prints figures, asserts nothing).
+    Bench {
+        /// A trained model directory; default: the untrained default configuration.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        #[arg(long)]
+        samples: Option<PathBuf>,
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Score predictors with the paper's metrics (Table I and Table V layouts).
     Eval {
         /// Predictors, comma-separated: cv, ekf, model (with --model).
@@ -83,6 +94,9 @@ enum Command {
         /// A trained model directory, for `--predictor model`.
         #[arg(long)]
         model: Option<PathBuf>,
+        /// Hide this percentage of each sample's polylines from the model (context masking).
+        #[arg(long, default_value_t = 0.0)]
+        hide_polylines: f64,
         /// A DLP directory (samples are built from it, or read from its samples.bin).
         /// Default: the built-in simulated set in data/dlp-sim, generated on first use.
         #[arg(long)]
@@ -110,9 +124,10 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Simulate { out, recordings, minutes, seed } => data::simulate(&out, recordings, minutes, seed),
         Command::Inspect { format: Format::Dlp, dir, json } => inspect::run(&dir, json),
         Command::Samples { data, out, config, val, json } => samples::run(&data, &out, config.as_deref(), &val, json.as_deref()),
+        Command::Bench { model, samples, json } => bench::run(model, samples, json),
         Command::Train { samples, out, config, resume } => train::run(samples, &out, config.as_deref(), resume),
-        Command::Eval { predictor, model, data, samples, split, json, dump } => {
-            eval::run(&predictor, model, data, samples, split, json, dump)
+        Command::Eval { predictor, model, hide_polylines, data, samples, split, json, dump } => {
+            eval::run(&predictor, model, hide_polylines, data, samples, split, json, dump)
         }
     }
 }

@@ -12,18 +12,35 @@ pub struct ModelPredictor<'a> {
     pub model: &'a ParkDiffusion,
     pub modes: usize,
     pub steps: usize,
+    /// Share of each sample's polylines hidden from the model, chosen at random but the same for
+    /// the same sample (the paper's context masking, Table IV).
+    pub hide: f64,
     pub name: String,
+}
+
+/// Whether polyline `id` of `sample` stays visible when a share `hide` is hidden: a hash of the
+/// sample and the polyline against the share, so that a rerun hides the same ones.
+fn visible(sample: &Sample, id: u32, hard: bool, hide: f64) -> bool {
+    let key = [sample.recording, sample.frame, sample.agents[0].track, id, hard as u32];
+    let h = key.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, v| (h ^ *v as u64).wrapping_mul(0x0000_0100_0000_01b3));
+    // The top 53 bits as a uniform number in [0, 1).
+    ((h >> 11) as f64 / (1u64 << 53) as f64) >= hide
 }
 
 impl<'a> ModelPredictor<'a> {
     pub fn new(model: &'a ParkDiffusion, name: &str) -> ModelPredictor<'a> {
         let (modes, steps) = (model.config.modes, model.config.leapfrog_steps);
-        ModelPredictor { model, modes, steps, name: name.to_string() }
+        ModelPredictor { model, modes, steps, hide: 0.0, name: name.to_string() }
     }
 
     fn run(&self, set: &SampleSet, sample: &Sample) -> candle_core::Result<Vec<AgentPrediction>> {
         let cfg = &self.model.config.sample;
-        let batch = Batch::new(set, &[sample], cfg.max_soft, cfg.max_hard, &Device::Cpu)?;
+        let mut seen = sample.clone();
+        if self.hide > 0.0 {
+            seen.soft.retain(|&id| visible(sample, id, false, self.hide));
+            seen.hard.retain(|&id| visible(sample, id, true, self.hide));
+        }
+        let batch = Batch::new(set, &[&seen], cfg.max_soft, cfg.max_hard, &Device::Cpu)?;
         let out = self.model.predict(&batch, Some(self.steps))?;
         let trajectories: Vec<Vec<Vec<f32>>> = out.trajectories.squeeze(0)?.flatten_from(2)?.to_vec3()?;
         let probabilities: Vec<Vec<f32>> = out.probabilities.squeeze(0)?.to_vec2()?;

@@ -1,0 +1,107 @@
+//! `parkdiffusion bench`: in-process latency of predicting one scene (every agent, K modes, all
+//! denoising steps) at 1, 10, 25 and 50 agents, batched throughput, and seconds per training
+//! batch. Prints figures (and JSON with `--json`); asserts nothing, machines are noisy.
+
+use super::data::load_samples;
+use candle_core::{DType, Device};
+use candle_nn::{VarBuilder, VarMap};
+use parkdiffusion::model::batch::Batch;
+use parkdiffusion::model::{Config, ParkDiffusion};
+use parkdiffusion::sample::Sample;
+use parkdiffusion::train::checkpoint::load_model;
+use parkdiffusion::{Error, Result};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Serialize)]
+struct Latency {
+    agents: usize,
+    p50_ms: f64,
+    p95_ms: f64,
+}
+
+#[derive(Serialize)]
+struct Figures {
+    model: String,
+    parameters: Option<usize>,
+    threads: usize,
+    scene_latency: Vec<Latency>,
+    batched_scenes_per_s: f64,
+    training_batch_s: f64,
+}
+
+fn candle(e: candle_core::Error) -> Error {
+    Error::Invalid(format!("bench: {e}"))
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+pub fn run(model: Option<PathBuf>, samples: Option<PathBuf>, json: Option<PathBuf>) -> Result<()> {
+    let (set, _) = load_samples(None, samples)?;
+    let varmap = VarMap::new();
+    let (m, name, parameters) = match &model {
+        Some(dir) => (load_model(dir)?.0, dir.display().to_string(), None),
+        None => {
+            let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+            let m = ParkDiffusion::new(Config::new(set.config.clone()), vb).map_err(candle)?;
+            let n = varmap.all_vars().iter().map(|v| v.elem_count()).sum();
+            (m, "untrained default configuration".into(), Some(n))
+        }
+    };
+    let (soft, hard) = (m.config.sample.max_soft, m.config.sample.max_hard);
+    let mut scene_latency = Vec::new();
+    for agents in [1usize, 10, 25, 50] {
+        let Some(found) = set.samples.iter().find(|s| s.agents.len() >= agents) else { continue };
+        let mut sample = found.clone();
+        sample.agents.truncate(agents);
+        let batch = Batch::new(&set, &[&sample], soft, hard, &Device::Cpu).map_err(candle)?;
+        let mut times: Vec<f64> = (0..60)
+            .map(|_| {
+                let t = Instant::now();
+                m.predict(&batch, None).map(|_| t.elapsed().as_secs_f64() * 1e3)
+            })
+            .collect::<candle_core::Result<_>>()
+            .map_err(candle)?;
+        times.drain(..10);
+        times.sort_by(f64::total_cmp);
+        scene_latency.push(Latency { agents, p50_ms: percentile(&times, 0.5), p95_ms: percentile(&times, 0.95) });
+    }
+    let group: Vec<&Sample> = set.samples.iter().take(64).collect();
+    let batch = Batch::new(&set, &group, soft, hard, &Device::Cpu).map_err(candle)?;
+    let t = Instant::now();
+    for _ in 0..3 {
+        m.predict(&batch, None).map_err(candle)?;
+    }
+    let batched_scenes_per_s = 3.0 * group.len() as f64 / t.elapsed().as_secs_f64();
+    let train_batch = Batch::new(&set, &group[..32.min(group.len())], soft, hard, &Device::Cpu).map_err(candle)?;
+    let t = Instant::now();
+    let loss = m.proposal_loss(&train_batch).map_err(candle)?;
+    loss.backward().map_err(candle)?;
+    let training_batch_s = t.elapsed().as_secs_f64();
+    let figures = Figures {
+        model: name,
+        parameters,
+        threads: rayon::current_num_threads(),
+        scene_latency,
+        batched_scenes_per_s,
+        training_batch_s,
+    };
+    println!("model: {} ({} threads)", figures.model, figures.threads);
+    if let Some(n) = figures.parameters {
+        println!("parameters: {n}");
+    }
+    println!("| agents | p50 [ms] | p95 [ms] |\n|---:|---:|---:|");
+    for l in &figures.scene_latency {
+        println!("| {} | {:.2} | {:.2} |", l.agents, l.p50_ms, l.p95_ms);
+    }
+    println!("batched: {:.0} scenes/s (64 scenes a batch)", figures.batched_scenes_per_s);
+    println!("training: {:.2} s per stage-2 batch of 32 scenes (forward + backward)", figures.training_batch_s);
+    if let Some(path) = json {
+        let text = serde_json::to_string_pretty(&figures).expect("figures serialise");
+        std::fs::write(&path, text).map_err(|e| Error::io(&path, e))?;
+    }
+    Ok(())
+}
