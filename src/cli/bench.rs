@@ -69,7 +69,8 @@ pub fn run(model: Option<PathBuf>, samples: Option<PathBuf>, json: Option<PathBu
         times.sort_by(f64::total_cmp);
         scene_latency.push(Latency { agents, p50_ms: percentile(&times, 0.5), p95_ms: percentile(&times, 0.95) });
     }
-    let group: Vec<&Sample> = set.samples.iter().take(64).collect();
+    // 64 scenes spread over the whole set, as a training epoch would draw them.
+    let group: Vec<&Sample> = set.samples.iter().step_by((set.samples.len() / 64).max(1)).take(64).collect();
     let batch = Batch::new(&set, &group, soft, hard, &Device::Cpu).map_err(candle)?;
     let t = Instant::now();
     for _ in 0..3 {
