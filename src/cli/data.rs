@@ -51,14 +51,6 @@ pub fn read_recordings(dir: &Path) -> Result<Vec<parkdiffusion::scene::Recording
     recs
 }
 
-/// Builds the samples of `dir` with `cfg` and the split given by `val` (default: tenths).
-pub fn build_samples(dir: &Path, cfg: &SampleConfig, val: &[String]) -> Result<(SampleSet, parkdiffusion::sample::BuildStats)> {
-    let recordings = read_recordings(dir)?;
-    let names: Vec<String> = recordings.iter().map(|r| r.name.clone()).collect();
-    let split = if val.is_empty() { Split::by_tenths(&names) } else { Split::with_val(&names, val)? };
-    parkdiffusion::sample::build_set(&recordings, cfg, split)
-}
-
 /// The sample set to evaluate: a given cache, the cache inside a data directory, or one built
 /// from it (and cached there). Without either, the built-in simulated set, made if missing.
 pub fn load_samples(data: Option<PathBuf>, samples: Option<PathBuf>) -> Result<(SampleSet, String)> {
@@ -86,7 +78,9 @@ pub fn load_samples(data: Option<PathBuf>, samples: Option<PathBuf>) -> Result<(
         }
     }
     eprintln!("building samples from {} …", dir.display());
-    let (set, _) = build_samples(&dir, &SampleConfig::default(), &[])?;
+    let recordings = read_recordings(&dir)?;
+    let names: Vec<String> = recordings.iter().map(|r| r.name.clone()).collect();
+    let (set, _) = parkdiffusion::sample::build_set(&recordings, &SampleConfig::default(), Split::by_tenths(&names))?;
     let hash = write_cache(&cache, &set)?;
     eprintln!("cached them in {}", cache.display());
     Ok((set, hash))

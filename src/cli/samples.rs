@@ -37,7 +37,7 @@ pub fn run(data: &Path, out: &Path, config: Option<&Path>, val: &[String], json:
     let cfg: SampleConfig = config.map(parkdiffusion::error::read_json).transpose()?.unwrap_or_default();
     let recordings = read_recordings(data)?;
     let names: Vec<String> = recordings.iter().map(|r| r.name.clone()).collect();
-    let split = if val.is_empty() { Split::by_tenths(&names) } else { Split::with_val(&names, val)? };
+    let split = Split::choose(&names, val)?;
     let (set, left_out) = build_set(&recordings, &cfg, split)?;
     let hash = write_cache(out, &set)?;
     let frames: usize = recordings.iter().map(|r| r.frame_count()).sum();

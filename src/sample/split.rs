@@ -49,6 +49,11 @@ impl Split {
         Ok(Split { train, val })
     }
 
+    /// `val` as validation when given, else the default split.
+    pub fn choose(names: &[String], val: &[String]) -> crate::Result<Split> {
+        if val.is_empty() { Ok(Split::by_tenths(names)) } else { Split::with_val(names, val) }
+    }
+
     pub fn contains(&self, which: SplitName, name: &str) -> bool {
         match which {
             SplitName::Train => self.train.iter().any(|n| n == name),
