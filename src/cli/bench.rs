@@ -1,14 +1,16 @@
 //! `parkdiffusion bench`: in-process latency of predicting one scene (every agent, K modes, all
 //! denoising steps) at 1, 10, 25 and 50 agents, batched throughput, and seconds per training
-//! batch. Prints figures (and JSON with `--json`); asserts nothing, machines are noisy.
+//! epoch of each stage. Prints figures (and JSON with `--json`); asserts nothing, machines are
+//! noisy.
 
 use super::data::load_samples;
 use candle_core::{DType, Device};
 use candle_nn::{VarBuilder, VarMap};
 use parkdiffusion::model::batch::Batch;
 use parkdiffusion::model::{Config, ParkDiffusion};
-use parkdiffusion::sample::Sample;
+use parkdiffusion::sample::{Sample, SplitName};
 use parkdiffusion::train::checkpoint::load_model;
+use parkdiffusion::train::{TrainConfig, epoch_seconds};
 use parkdiffusion::{Error, Result};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -28,8 +30,12 @@ struct Figures {
     threads: usize,
     scene_latency: Vec<Latency>,
     batched_scenes_per_s: f64,
-    training_batch_s: f64,
+    /// Stage 1 and stage 2, extrapolated from the first [`TIMED_BATCHES`] batches of an epoch.
+    epoch_seconds: [f64; 2],
+    samples_per_epoch: usize,
 }
+
+const TIMED_BATCHES: usize = 20;
 
 fn candle(e: candle_core::Error) -> Error {
     Error::Invalid(format!("bench: {e}"))
@@ -42,13 +48,16 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 pub fn run(model: Option<PathBuf>, samples: Option<PathBuf>, json: Option<PathBuf>) -> Result<()> {
     let (set, _) = load_samples(None, samples)?;
     let varmap = VarMap::new();
-    let (m, name, parameters) = match &model {
-        Some(dir) => (load_model(dir)?.0, dir.display().to_string(), None),
+    let (m, name, parameters, training) = match &model {
+        Some(dir) => {
+            let (m, checkpoint) = load_model(dir)?;
+            (m, dir.display().to_string(), None, checkpoint.training)
+        }
         None => {
             let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
             let m = ParkDiffusion::new(Config::new(set.config.clone()), vb).map_err(candle)?;
             let n = varmap.all_vars().iter().map(|v| v.elem_count()).sum();
-            (m, "untrained default configuration".into(), Some(n))
+            (m, "untrained default configuration".into(), Some(n), TrainConfig::default())
         }
     };
     let (soft, hard) = (m.config.sample.max_soft, m.config.sample.max_hard);
@@ -77,18 +86,17 @@ pub fn run(model: Option<PathBuf>, samples: Option<PathBuf>, json: Option<PathBu
         m.predict(&batch, None).map_err(candle)?;
     }
     let batched_scenes_per_s = 3.0 * group.len() as f64 / t.elapsed().as_secs_f64();
-    let train_batch = Batch::new(&set, &group[..32.min(group.len())], soft, hard, &Device::Cpu).map_err(candle)?;
-    let t = Instant::now();
-    let loss = m.proposal_loss(&train_batch).map_err(candle)?;
-    loss.backward().map_err(candle)?;
-    let training_batch_s = t.elapsed().as_secs_f64();
+    let epoch_seconds = epoch_seconds(&set, &training, TIMED_BATCHES)?;
+    let train = set.of_split(SplitName::Train).count();
+    let samples_per_epoch = training.samples_per_epoch.map_or(train, |n| n.min(train));
     let figures = Figures {
         model: name,
         parameters,
         threads: rayon::current_num_threads(),
         scene_latency,
         batched_scenes_per_s,
-        training_batch_s,
+        epoch_seconds,
+        samples_per_epoch,
     };
     println!("model: {} ({} threads)", figures.model, figures.threads);
     if let Some(n) = figures.parameters {
@@ -99,7 +107,11 @@ pub fn run(model: Option<PathBuf>, samples: Option<PathBuf>, json: Option<PathBu
         println!("| {} | {:.2} | {:.2} |", l.agents, l.p50_ms, l.p95_ms);
     }
     println!("batched: {:.0} scenes/s (64 scenes a batch)", figures.batched_scenes_per_s);
-    println!("training: {:.2} s per stage-2 batch of 32 scenes (forward + backward)", figures.training_batch_s);
+    let [one, two] = figures.epoch_seconds;
+    println!(
+        "training epoch of {} samples (batch {}): stage 1 {one:.0} s, stage 2 {two:.0} s (from {TIMED_BATCHES} batches)",
+        figures.samples_per_epoch, training.batch_size
+    );
     if let Some(path) = json {
         let text = serde_json::to_string_pretty(&figures).expect("figures serialise");
         std::fs::write(&path, text).map_err(|e| Error::io(&path, e))?;

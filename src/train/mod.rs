@@ -235,6 +235,48 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
     Ok(state)
 }
 
+/// The batches of one epoch and the generator for its noise: one generator per (seed, stage,
+/// epoch), so that resuming replays the same epochs.
+fn epoch_batches<'s>(train: &[&'s Sample], cfg: &TrainConfig, stage: u8, epoch: usize) -> (StdRng, Vec<Vec<&'s Sample>>) {
+    let mut rng = StdRng::seed_from_u64(cfg.seed ^ ((stage as u64) << 32) ^ epoch as u64);
+    let mut order: Vec<&Sample> = train.to_vec();
+    order.shuffle(&mut rng);
+    order.truncate(cfg.samples_per_epoch.unwrap_or(order.len()));
+    let batches = batches_by_size(&mut order, cfg.batch_size.max(1), &mut rng).into_iter().map(<[_]>::to_vec).collect();
+    (rng, batches)
+}
+
+/// One optimisation step of `stage` on `chunk`; returns the loss.
+#[allow(clippy::too_many_arguments)]
+fn step(
+    model: &ParkDiffusion,
+    set: &SampleSet,
+    chunk: &[&Sample],
+    stage: u8,
+    rng: &mut StdRng,
+    vars: &[Var],
+    clip: f64,
+    opt: &mut AdamW,
+) -> Result<f64> {
+    let s = &model.config.sample;
+    let batch = Batch::new(set, chunk, s.max_soft, s.max_hard, &Device::Cpu).map_err(candle)?;
+    let loss = if stage == 1 {
+        let n = batch.agent_mask.elem_count();
+        let t: Vec<usize> = (0..n).map(|_| rng.random_range(0..model.config.diffusion_steps)).collect();
+        let noise: Vec<f32> = (0..n * s.future * 2).map(|_| StandardNormal.sample(rng)).collect();
+        let noise = Tensor::from_vec(noise, (n, s.future * 2), &Device::Cpu).map_err(candle)?;
+        model.denoising_loss(&batch, &t, &noise)
+    } else {
+        model.proposal_loss(&batch)
+    }
+    .map_err(candle)?;
+    let value = loss.to_scalar::<f32>().map_err(candle)? as f64;
+    let mut grads = loss.backward().map_err(candle)?;
+    clip_gradients(&mut grads, vars, clip)?;
+    opt.step(&grads).map_err(candle)?;
+    Ok(value)
+}
+
 #[allow(clippy::too_many_arguments)]
 fn run_epoch(
     model: &ParkDiffusion,
@@ -246,37 +288,52 @@ fn run_epoch(
     vars: &[Var],
     opt: &mut AdamW,
 ) -> Result<f64> {
-    // One generator per (seed, stage, epoch): resuming replays the same epochs.
-    let mut rng = StdRng::seed_from_u64(cfg.seed ^ ((stage as u64) << 32) ^ epoch as u64);
-    let mut order: Vec<&Sample> = train.to_vec();
-    order.shuffle(&mut rng);
-    order.truncate(cfg.samples_per_epoch.unwrap_or(order.len()));
-    let batches: Vec<&[&Sample]> = order.chunks(cfg.batch_size.max(1)).collect();
+    let (mut rng, batches) = epoch_batches(train, cfg, stage, epoch);
     let bar = crate::eval::progress(batches.len() as u64, &format!("stage {stage}"));
     let (mut sum, mut count) = (0.0, 0usize);
-    let s = &model.config.sample;
-    for chunk in batches {
-        let batch = Batch::new(set, chunk, s.max_soft, s.max_hard, &Device::Cpu).map_err(candle)?;
-        let loss = if stage == 1 {
-            let n = batch.agent_mask.elem_count();
-            let t: Vec<usize> = (0..n).map(|_| rng.random_range(0..model.config.diffusion_steps)).collect();
-            let noise: Vec<f32> = (0..n * s.future * 2).map(|_| StandardNormal.sample(&mut rng)).collect();
-            let noise = Tensor::from_vec(noise, (n, s.future * 2), &Device::Cpu).map_err(candle)?;
-            model.denoising_loss(&batch, &t, &noise)
-        } else {
-            model.proposal_loss(&batch)
-        }
-        .map_err(candle)?;
-        let value = loss.to_scalar::<f32>().map_err(candle)? as f64;
-        let mut grads = loss.backward().map_err(candle)?;
-        clip_gradients(&mut grads, vars, cfg.clip)?;
-        opt.step(&grads).map_err(candle)?;
-        (sum, count) = (sum + value, count + 1);
+    for chunk in &batches {
+        sum += step(model, set, chunk, stage, &mut rng, vars, cfg.clip, opt)?;
+        count += 1;
         bar.set_message(format!("stage {stage} loss {:.3}", sum / count as f64));
         bar.inc(1);
     }
     bar.finish_and_clear();
     Ok(sum / count.max(1) as f64)
+}
+
+/// Seconds a training epoch of each stage takes with `cfg` on `set`, from timing the first
+/// `timed` batches of a fresh model's first epoch.
+pub fn epoch_seconds(set: &SampleSet, cfg: &TrainConfig, timed: usize) -> Result<[f64; 2]> {
+    let train: Vec<&Sample> = set.of_split(SplitName::Train).collect();
+    let varmap = VarMap::new();
+    let model = ParkDiffusion::new(cfg.model(set), VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).map_err(candle)?;
+    seed_weights(&varmap, cfg.seed)?;
+    let mut seconds = [0.0; 2];
+    for (stage, out) in [1u8, 2].into_iter().zip(&mut seconds) {
+        let vars = stage_vars(&varmap, stage);
+        let mut opt = AdamW::new(vars.clone(), ParamsAdamW { lr: cfg.learning_rate, ..Default::default() }).map_err(candle)?;
+        let (mut rng, batches) = epoch_batches(&train, cfg, stage, 0);
+        let n = timed.clamp(1, batches.len().max(1));
+        let t = Instant::now();
+        for chunk in batches.iter().take(n) {
+            step(&model, set, chunk, stage, &mut rng, &vars, cfg.clip, &mut opt)?;
+        }
+        *out = t.elapsed().as_secs_f64() / n as f64 * batches.len() as f64;
+    }
+    Ok(seconds)
+}
+
+/// Cuts `order` into batches of similar agent counts: a batch is padded to its largest sample,
+/// and the agent counts range from 1 to 64, so random batches would spend most of their compute
+/// on padding. Sorting happens within pools of 16 batches, and the batches are shuffled, so each
+/// epoch still mixes the whole set.
+fn batches_by_size<'a, 's>(order: &'a mut [&'s Sample], size: usize, rng: &mut StdRng) -> Vec<&'a [&'s Sample]> {
+    for pool in order.chunks_mut(size * 16) {
+        pool.sort_by_key(|s| s.agents.len());
+    }
+    let mut batches: Vec<&[&Sample]> = order.chunks(size).collect();
+    batches.shuffle(rng);
+    batches
 }
 
 /// Scores the model on the first `val_samples` validation samples (all agents).
