@@ -59,3 +59,41 @@ fn training_writes_a_repeatable_checkpoint_that_predicts() {
     assert!(train(&set, "other", &tiny(), &a, true).is_err());
     std::fs::remove_dir_all(base).unwrap();
 }
+
+#[test]
+fn the_model_report_holds_every_table() {
+    use parkdiffusion::eval::model_report::{Trained, build, find_config, report_markdown};
+    use parkdiffusion::model::Components;
+    let set = samples();
+    let base = std::env::temp_dir().join(format!("pd-report-{}", std::process::id()));
+    let vanilla = TrainConfig { components: Components { map: false, types: false, kinematics: false }, ..tiny() };
+    let load = |dir: std::path::PathBuf, cfg: &TrainConfig| {
+        train(&set, "hash", cfg, &dir, false).unwrap();
+        let (model, checkpoint) = load_model(&dir).unwrap();
+        Trained { dir, model, checkpoint }
+    };
+    let full = load(base.join("full"), &tiny());
+    let ablations = [load(base.join("vanilla"), &vanilla)];
+    assert!(build(&set, "other", &full, &ablations, vec![]).is_err(), "a model trained on other data is refused");
+
+    let report = build(&set, "hash", &full, &ablations, vec!["the command".into()]).unwrap();
+    assert_eq!(report.table_1.predictors.len(), 3);
+    assert_eq!(report.masking.len(), 5);
+    assert_eq!(report.ablations[0].row.name, "vanilla (LED-style)");
+    assert!(report.ratios_to_ekf.min_fde.is_finite() && report.ratios_to_ekf.min_fde > 0.0);
+    assert!(report.model.parameters > 0 && report.model.weights_bytes > 4 * report.model.parameters as u64);
+    assert_eq!(report.data.val_samples, set.of_split(SplitName::Val).count());
+    let text = report_markdown(&report);
+    for part in ["Table I", "Table III", "Table IV", "Table V", "| 100 |", "the command", "minFDE along the rows"] {
+        assert!(text.contains(part), "the report lacks {part}:\n{text}");
+    }
+
+    // The reproducing command names the configuration file that matches the checkpoint.
+    let configs = base.join("configs");
+    std::fs::create_dir_all(&configs).unwrap();
+    std::fs::write(configs.join("a.json"), serde_json::to_string(&vanilla).unwrap()).unwrap();
+    std::fs::write(configs.join("b.json"), serde_json::to_string(&tiny()).unwrap()).unwrap();
+    assert_eq!(find_config(&configs, &tiny()), Some(configs.join("b.json")));
+    assert_eq!(find_config(&configs, &TrainConfig::default()), None);
+    std::fs::remove_dir_all(base).unwrap();
+}

@@ -5,6 +5,7 @@ mod bench;
 mod data;
 mod eval;
 mod inspect;
+mod report;
 mod samples;
 mod train;
 
@@ -86,6 +87,20 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Score a trained model against the baselines, under context masking and beside its
+    /// ablations; write report.json and report.md into its directory.
+    Report {
+        #[arg(long, default_value = "models/parkdiffusion-sim")]
+        model: PathBuf,
+        /// Ablation model directories, comma-separated, in Table III order.
+        #[arg(long, value_delimiter = ',')]
+        ablations: Vec<PathBuf>,
+        /// Where the training configuration files live (to name them in the reproducing commands).
+        #[arg(long, default_value = "models/configs")]
+        configs: PathBuf,
+        #[arg(long)]
+        samples: Option<PathBuf>,
+    },
     /// Score predictors with the paper's metrics (Table I and Table V layouts).
     Eval {
         /// Predictors, comma-separated: cv, ekf, model (with --model).
@@ -124,6 +139,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Simulate { out, recordings, minutes, seed } => data::simulate(&out, recordings, minutes, seed),
         Command::Inspect { format: Format::Dlp, dir, json } => inspect::run(&dir, json),
         Command::Samples { data, out, config, val, json } => samples::run(&data, &out, config.as_deref(), &val, json.as_deref()),
+        Command::Report { model, ablations, configs, samples } => report::run(&model, &ablations, &configs, samples),
         Command::Bench { model, samples, json } => bench::run(model, samples, json),
         Command::Train { samples, out, config, resume } => train::run(samples, &out, config.as_deref(), resume),
         Command::Eval { predictor, model, hide_polylines, data, samples, split, json, dump } => {

@@ -1,7 +1,9 @@
 //! Scoring predictors: the metric accumulators ([`metrics`]), the evaluation of a predictor over
-//! a split ([`evaluate`]) and the paper's tables ([`report`]).
+//! a split ([`evaluate`]), the paper's tables ([`report`]) and the report shipped with a model
+//! ([`model_report`]).
 
 pub mod metrics;
+pub mod model_report;
 pub mod report;
 
 use crate::predict::Predictor;
