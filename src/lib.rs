@@ -3,6 +3,7 @@
 //! Data flows one way: files ─[`formats`]→ [`scene::Recording`] ─[`sample`]→ [`sample::Sample`]
 //! → predictors ([`baselines`]) → [`eval`]. The simulator ([`sim`]) writes DLP files too.
 
+pub mod api;
 pub mod baselines;
 pub mod error;
 pub mod eval;

@@ -4,7 +4,7 @@
 use super::data::load_samples;
 use parkdiffusion::baselines::{ConstantVelocity, Ekf};
 use parkdiffusion::eval::evaluate;
-use parkdiffusion::eval::report::{DataInfo, Report, markdown, predictor_report};
+use parkdiffusion::eval::report::{Report, markdown, predictor_report};
 use parkdiffusion::model::ParkDiffusion;
 use parkdiffusion::model::predictor::ModelPredictor;
 use parkdiffusion::predict::Predictor;
@@ -53,16 +53,7 @@ pub fn run(
     if let (Some(f), Some(path)) = (dump_file.as_mut(), &dump) {
         std::io::Write::flush(f).map_err(|e| Error::io(path, e))?;
     }
-    let recordings = match split {
-        SplitName::Train => set.split.train.clone(),
-        SplitName::Val => set.split.val.clone(),
-        SplitName::All => set.recordings.iter().map(|r| r.name.clone()).collect(),
-    };
-    let report = Report {
-        data: DataInfo { split, samples: count, content_hash: hash, recordings },
-        conventions: parkdiffusion::eval::report::CONVENTIONS,
-        predictors: reports,
-    };
+    let report = Report::new(&set, &hash, split, count, reports);
     print!("{}", markdown(&report));
     if let Some(path) = json {
         let text = serde_json::to_string_pretty(&report).expect("reports serialise");

@@ -7,6 +7,7 @@ mod eval;
 mod inspect;
 mod report;
 mod samples;
+mod serve;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -101,6 +102,33 @@ enum Command {
         #[arg(long)]
         samples: Option<PathBuf>,
     },
+    /// Serve the HTTP API, Swagger UI at /docs and the demo page.
+    Serve {
+        #[arg(long, default_value = "127.0.0.1:8080")]
+        addr: String,
+        #[arg(long, default_value = "models/parkdiffusion-sim")]
+        model: PathBuf,
+        /// A DLP directory; default: the built-in simulated set in data/dlp-sim, made on first start.
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// Largest request body, bytes.
+        #[arg(long, default_value_t = parkdiffusion::api::BODY_LIMIT)]
+        body_limit: usize,
+        /// Origins allowed to call the API from a browser (CORS); repeat or comma-separate.
+        #[arg(long, value_delimiter = ',')]
+        cors_origin: Vec<String>,
+        /// Agents in inference at once; beyond, requests wait briefly, then get 429.
+        #[arg(long, default_value_t = 256)]
+        inference_agents: u32,
+        /// Server-side limit on one prediction, milliseconds.
+        #[arg(long, default_value_t = 10_000)]
+        timeout_ms: u64,
+    },
+    /// Write the API's OpenAPI document (openapi/openapi.json is this output).
+    Openapi {
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Score predictors with the paper's metrics (Table I and Table V layouts).
     Eval {
         /// Predictors, comma-separated: cv, ekf, model (with --model).
@@ -140,6 +168,17 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Inspect { format: Format::Dlp, dir, json } => inspect::run(&dir, json),
         Command::Samples { data, out, config, val, json } => samples::run(&data, &out, config.as_deref(), &val, json.as_deref()),
         Command::Report { model, ablations, configs, samples } => report::run(&model, &ablations, &configs, samples),
+        Command::Serve { addr, model, data, body_limit, cors_origin, inference_agents, timeout_ms } => {
+            let config = parkdiffusion::api::ServerConfig {
+                body_limit,
+                cors_origins: cors_origin,
+                inference_agents,
+                timeout: std::time::Duration::from_millis(timeout_ms),
+                ..Default::default()
+            };
+            serve::serve(serve::ServeArgs { addr, model, data, config })
+        }
+        Command::Openapi { out } => serve::openapi(out.as_deref()),
         Command::Bench { model, samples, json } => bench::run(model, samples, json),
         Command::Train { samples, out, config, resume } => train::run(samples, &out, config.as_deref(), resume),
         Command::Eval { predictor, model, hide_polylines, data, samples, split, json, dump } => {

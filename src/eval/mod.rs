@@ -14,6 +14,7 @@ use metrics::{Accumulator, score};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::Write;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// A progress bar with counts, rate and ETA.
 pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
@@ -109,12 +110,26 @@ pub fn evaluate(
     split: SplitName,
     dump: Option<&mut dyn Write>,
 ) -> Result<Evaluation> {
+    evaluate_some(set, predictor, split, None, dump, &AtomicUsize::new(0))
+}
+
+/// [`evaluate`] on at most the first `limit` samples of `split`, counting the samples done in
+/// `done` (for a job's progress).
+pub fn evaluate_some(
+    set: &SampleSet,
+    predictor: &dyn Predictor,
+    split: SplitName,
+    limit: Option<usize>,
+    dump: Option<&mut dyn Write>,
+    done: &AtomicUsize,
+) -> Result<Evaluation> {
     use rayon::prelude::*;
     let chosen: Vec<(usize, &crate::sample::Sample)> = set
         .samples
         .iter()
         .enumerate()
         .filter(|(_, s)| set.split.contains(split, &set.recordings[s.recording as usize].name))
+        .take(limit.unwrap_or(usize::MAX))
         .collect();
     if chosen.is_empty() {
         return Err(Error::Invalid(format!(
@@ -162,6 +177,7 @@ pub fn evaluate(
                 }
             }
             bar.inc(1);
+            done.fetch_add(1, Ordering::Relaxed);
             Ok((e, lines))
         })
         .try_reduce(

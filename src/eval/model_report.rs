@@ -4,7 +4,7 @@
 //! time and the commands that reproduce it.
 
 use super::metrics::Summary;
-use super::report::{DataInfo, PredictorReport, Report, markdown, predictor_report};
+use super::report::{PredictorReport, Report, markdown, predictor_report};
 use super::{Group, evaluate};
 use crate::baselines::{ConstantVelocity, Ekf};
 use crate::model::predictor::ModelPredictor;
@@ -98,13 +98,11 @@ pub fn ablation_name(c: Components) -> &'static str {
 
 fn info(t: &Trained) -> Result<ModelInfo> {
     let weights = t.dir.join(crate::train::checkpoint::WEIGHTS);
-    let tensors = candle_core::safetensors::load(&weights, &candle_core::Device::Cpu)
-        .map_err(|e| Error::format(&weights, "weights", e.to_string()))?;
     let bytes = std::fs::metadata(&weights).map_err(|e| Error::io(&weights, e))?.len();
     let c = &t.checkpoint;
     Ok(ModelInfo {
         dir: t.dir.clone(),
-        parameters: tensors.values().map(|v| v.elem_count()).sum(),
+        parameters: crate::train::checkpoint::parameter_count(&t.dir)?,
         weights_bytes: bytes,
         components: c.model.components,
         seed: c.provenance.seed,
@@ -155,16 +153,7 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
         })
         .collect::<Result<Vec<_>>>()?;
     let count = |which| set.of_split(which).count();
-    let table_1 = Report {
-        data: DataInfo {
-            split: SplitName::Val,
-            samples: count(SplitName::Val),
-            content_hash: hash.to_string(),
-            recordings: set.split.val.clone(),
-        },
-        conventions: super::report::CONVENTIONS,
-        predictors: predictors.into(),
-    };
+    let table_1 = Report::new(set, hash, SplitName::Val, count(SplitName::Val), predictors.into());
     Ok(ModelReport {
         model: info(main)?,
         data: DataSizes {

@@ -4,7 +4,7 @@
 
 use super::metrics::Summary;
 use super::{Evaluation, Group};
-use crate::sample::{BUCKETS, SplitName, bucket_label};
+use crate::sample::{BUCKETS, SampleSet, SplitName, bucket_label};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -41,6 +41,22 @@ pub struct Report {
     pub data: DataInfo,
     pub conventions: &'static str,
     pub predictors: Vec<PredictorReport>,
+}
+
+impl Report {
+    /// The report of `predictors`, scored on `samples` samples of `split` of `set` (content hash `hash`).
+    pub fn new(set: &SampleSet, hash: &str, split: SplitName, samples: usize, predictors: Vec<PredictorReport>) -> Report {
+        let recordings = match split {
+            SplitName::Train => set.split.train.clone(),
+            SplitName::Val => set.split.val.clone(),
+            SplitName::All => set.recordings.iter().map(|r| r.name.clone()).collect(),
+        };
+        Report {
+            data: DataInfo { split, samples, content_hash: hash.to_string(), recordings },
+            conventions: CONVENTIONS,
+            predictors,
+        }
+    }
 }
 
 pub const CONVENTIONS: &str = "metres; agents with a wholly known future; minADE = ADE of the mode with the lowest FDE \

@@ -12,7 +12,7 @@ mod padded;
 mod polylines;
 mod split;
 
-pub use build::{BuildStats, build_recording, build_set};
+pub use build::{BuildStats, build_recording, build_set, scene_sample};
 pub use cache::{read_cache, write_cache};
 pub use features::{FEATURES, agent_features};
 pub use frame::EgoFrame;

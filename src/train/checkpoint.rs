@@ -78,3 +78,11 @@ pub fn load_model(dir: &Path) -> Result<(ParkDiffusion, Checkpoint)> {
     let model = ParkDiffusion::new(checkpoint.model.clone(), vb).map_err(model_err)?;
     Ok((model, checkpoint))
 }
+
+/// The number of weights in `dir`'s safetensors file.
+pub fn parameter_count(dir: &Path) -> Result<usize> {
+    let weights = dir.join(WEIGHTS);
+    let tensors =
+        candle_core::safetensors::load(&weights, &Device::Cpu).map_err(|e| Error::format(&weights, "weights", e.to_string()))?;
+    Ok(tensors.values().map(|v| v.elem_count()).sum())
+}

@@ -1,0 +1,332 @@
+//! The API's request and response types: plain data with their OpenAPI schemas and examples, the
+//! small boundary between HTTP and the model. Coordinates say their frame; times are seconds,
+//! distances metres, angles radians.
+
+use serde::{Deserialize, Serialize};
+use utoipa::{IntoParams, ToSchema};
+
+/// The frame of the coordinates in a response.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum Frame {
+    /// The dataset's (or the caller's) coordinates.
+    #[default]
+    World,
+    /// The ego-centric frame: the ego at the origin, heading along +x (paper Sec. III-B).
+    Ego,
+}
+
+#[derive(Serialize, ToSchema)]
+#[schema(example = json!({"status": "ok"}))]
+pub struct Health {
+    pub status: String,
+}
+
+#[derive(Serialize, ToSchema)]
+#[schema(example = json!({"ready": true, "model": "parkdiffusion-sim", "datasets": ["dlp-sim"]}))]
+pub struct Readiness {
+    pub ready: bool,
+    pub model: Option<String>,
+    pub datasets: Vec<String>,
+}
+
+/// A served model: its configuration, training provenance and shipped report.
+#[derive(Serialize, ToSchema)]
+pub struct ModelInfo {
+    pub name: String,
+    pub parameters: usize,
+    /// The model configuration (`config.json` → `model`).
+    #[schema(value_type = Object)]
+    pub config: serde_json::Value,
+    /// Seed, git commit, data hash and split (`config.json` → `provenance`).
+    #[schema(value_type = Object)]
+    pub provenance: serde_json::Value,
+    /// The training settings (`config.json` → `training`).
+    #[schema(value_type = Object)]
+    pub training: serde_json::Value,
+    /// The shipped evaluation report (`report.json`), when the model directory has one.
+    #[schema(value_type = Object)]
+    pub report: Option<serde_json::Value>,
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct RecordingInfo {
+    pub name: String,
+    pub split: String,
+    pub samples: usize,
+}
+
+#[derive(Serialize, ToSchema)]
+#[schema(example = json!({"name": "dlp-sim", "format": "dlp", "content_hash": "9b59b7c0b7bfbf1f", "samples": 91768,
+    "history": 10, "future": 10, "dt": 0.4, "radius": 20.0, "recordings": [{"name": "DJI_0001", "split": "train", "samples": 3012}]}))]
+pub struct DatasetInfo {
+    pub name: String,
+    pub format: String,
+    pub content_hash: String,
+    pub samples: usize,
+    /// T_p and T_f, steps of `dt` seconds.
+    pub history: usize,
+    pub future: usize,
+    pub dt: f64,
+    /// Agents and polylines within this distance of the ego make a scene.
+    pub radius: f64,
+    pub recordings: Vec<RecordingInfo>,
+}
+
+/// Filters and paging for the scene list.
+#[derive(Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct SceneQuery {
+    /// First scene to return (default 0).
+    pub offset: Option<usize>,
+    /// Scenes per page (default 50, at most 500).
+    pub limit: Option<usize>,
+    /// Only scenes with at least this many agents (the ego included).
+    pub min_agents: Option<usize>,
+    pub max_agents: Option<usize>,
+    /// Only scenes with at least one agent of this class: vehicle, pedestrian or cyclist.
+    pub class: Option<String>,
+    /// Only scenes of this recording.
+    pub recording: Option<String>,
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct SceneSummary {
+    pub id: usize,
+    pub recording: String,
+    /// The current time as a frame index of the recording.
+    pub frame: u32,
+    pub split: String,
+    /// The ego's track index in its recording (scenes of one ego in a row play back its drive).
+    pub ego_track: u32,
+    pub agents: usize,
+    pub vehicles: usize,
+    pub pedestrians: usize,
+    pub cyclists: usize,
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct ScenePage {
+    /// Scenes that pass the filters.
+    pub total: usize,
+    pub offset: usize,
+    pub limit: usize,
+    pub scenes: Vec<SceneSummary>,
+}
+
+#[derive(Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct FrameQuery {
+    /// world (default) or ego.
+    pub frame: Option<Frame>,
+}
+
+#[derive(Clone, Copy, Serialize, ToSchema)]
+pub struct Pose {
+    pub x: f64,
+    pub y: f64,
+    pub heading: f64,
+    /// Signed: negative when reversing.
+    pub speed: f64,
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct SceneAgent {
+    /// The track index in the recording.
+    pub track: u32,
+    /// DLP spelling: Car, Medium Vehicle, Bus, Pedestrian, Bicycle, Motorcycle.
+    pub agent_type: String,
+    pub class: String,
+    /// Length and width.
+    pub size: [f32; 2],
+    /// T_p poses, oldest first; null where the agent was not yet there.
+    pub history: Vec<Option<Pose>>,
+    /// T_f ground-truth positions; null where the recording ends.
+    pub future: Vec<Option<[f64; 2]>>,
+    /// Whether the whole future is known (only such agents are scored).
+    pub scored: bool,
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct Scene {
+    pub id: usize,
+    pub recording: String,
+    pub frame: u32,
+    pub frame_of_reference: Frame,
+    /// The ego's pose in world coordinates (the ego frame's origin).
+    pub ego: Pose,
+    pub dt: f64,
+    /// The ego first.
+    pub agents: Vec<SceneAgent>,
+    pub soft_polylines: Vec<Vec<[f64; 2]>>,
+    pub hard_polylines: Vec<Vec<[f64; 2]>>,
+}
+
+/// A recording's whole map, world frame, for drawing the lot.
+#[derive(Serialize, ToSchema)]
+pub struct RecordingMap {
+    pub recording: String,
+    pub soft_polylines: Vec<Vec<[f64; 2]>>,
+    pub hard_polylines: Vec<Vec<[f64; 2]>>,
+}
+
+/// Settings of a prediction; every field may be left out.
+#[derive(Clone, Debug, Default, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"modes": 6, "hide_polylines": 0.0, "frame": "world"}))]
+pub struct PredictOptions {
+    /// K, 1 to the model's trained K (default: trained K).
+    pub modes: Option<usize>,
+    /// Denoising steps, 0 to the model's diffusion steps (default: the trained leapfrog steps).
+    pub steps: Option<usize>,
+    /// Percentage of the scene's polylines hidden from the model (Table IV's context masking).
+    pub hide_polylines: Option<f64>,
+    pub frame: Option<Frame>,
+}
+
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PostedState {
+    pub x: f64,
+    pub y: f64,
+    /// Radians; from the motion when left out.
+    pub heading: Option<f64>,
+    /// Metres per second, signed; from the motion when left out.
+    pub speed: Option<f64>,
+}
+
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PostedAgent {
+    /// The caller's name for the agent, echoed in the response (default: its index).
+    pub id: Option<String>,
+    /// Car, Medium Vehicle, Bus, Pedestrian, Bicycle or Motorcycle.
+    pub agent_type: String,
+    /// Length and width; defaults by type.
+    pub size: Option<[f64; 2]>,
+    /// Up to T_p states `dt` seconds apart, oldest first, the last at the current time. Fewer
+    /// states mean the agent appeared later.
+    pub history: Vec<PostedState>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum PolylineKind {
+    /// Drivable markings: lane lines, stall lines.
+    Soft,
+    /// Obstacles: curbs, parked vehicles.
+    Hard,
+}
+
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PostedPolyline {
+    pub kind: PolylineKind,
+    #[serde(default)]
+    pub closed: bool,
+    pub points: Vec<[f64; 2]>,
+}
+
+/// A scene from the client, in its own coordinates.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({
+    "agents": [
+        {"id": "ego", "agent_type": "Car", "history": [
+            {"x": 0.0, "y": 0.0}, {"x": 1.0, "y": 0.0}, {"x": 2.0, "y": 0.0}, {"x": 3.0, "y": 0.0}, {"x": 4.0, "y": 0.0},
+            {"x": 5.0, "y": 0.0}, {"x": 6.0, "y": 0.0}, {"x": 7.0, "y": 0.0}, {"x": 8.0, "y": 0.0}, {"x": 9.0, "y": 0.0}]},
+        {"id": "walker", "agent_type": "Pedestrian", "history": [{"x": 12.0, "y": 3.0}, {"x": 12.0, "y": 2.5}]}
+    ],
+    "polylines": [{"kind": "hard", "closed": true, "points": [[15.0, 5.0], [19.8, 5.0], [19.8, 7.0], [15.0, 7.0]]}],
+    "options": {"modes": 3}
+}))]
+pub struct PostedScene {
+    pub agents: Vec<PostedAgent>,
+    /// Index of the agent whose frame the model works in (default 0); it needs all T_p states.
+    pub ego: Option<usize>,
+    #[serde(default)]
+    pub polylines: Vec<PostedPolyline>,
+    #[serde(default)]
+    pub options: PredictOptions,
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct Mode {
+    pub probability: f32,
+    /// T_f positions, `dt` seconds apart.
+    pub points: Vec<[f64; 2]>,
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct AgentModes {
+    /// The track index (stored scenes) or the caller's id (posted scenes).
+    pub id: String,
+    pub agent_type: String,
+    /// Most probable first.
+    pub modes: Vec<Mode>,
+}
+
+/// An agent the model did not predict, and why.
+#[derive(Serialize, ToSchema)]
+pub struct Skipped {
+    pub id: String,
+    pub reason: String,
+}
+
+#[derive(Serialize, ToSchema)]
+#[schema(example = json!({"model": "parkdiffusion-sim", "frame_of_reference": "world", "dt": 0.4, "inference_ms": 3.9,
+    "agents": [{"id": "ego", "agent_type": "Car", "modes": [{"probability": 0.61, "points": [[10.0, 0.0], [11.0, 0.0]]}]}],
+    "skipped": []}))]
+pub struct Prediction {
+    pub model: String,
+    pub frame_of_reference: Frame,
+    pub dt: f64,
+    pub agents: Vec<AgentModes>,
+    pub skipped: Vec<Skipped>,
+    pub inference_ms: f64,
+}
+
+/// Which predictor an evaluation job scores.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum PredictorName {
+    Cv,
+    Ekf,
+    Model,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"dataset": "dlp-sim", "split": "val", "predictor": "model", "hide_polylines": 0.0, "limit": 500}))]
+pub struct EvaluationRequest {
+    pub dataset: String,
+    /// train, val or all (default val).
+    pub split: Option<String>,
+    pub predictor: PredictorName,
+    /// Percentage of polylines hidden from the model.
+    pub hide_polylines: Option<f64>,
+    /// Score only the first this many scenes of the split.
+    pub limit: Option<usize>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum JobState {
+    Running,
+    Done,
+    Failed,
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct EvaluationJob {
+    pub id: usize,
+    pub state: JobState,
+    pub request: EvaluationRequest,
+    /// Scenes scored so far, of `total`.
+    pub done: usize,
+    pub total: usize,
+    /// The Table I / Table V report, once done.
+    #[schema(value_type = Object)]
+    pub result: Option<serde_json::Value>,
+    pub error: Option<String>,
+}

@@ -1,0 +1,222 @@
+//! The HTTP API (issue 4): `app(state) -> Router` is the one seam that `serve` and the tests use.
+//! Resources live one per file ([`health`], [`models`], [`datasets`], [`predict`],
+//! [`evaluations`]); [`dto`] holds the plain request and response types, [`error`] the one
+//! error shape and its status table, [`worker`] the bounded model compute and [`telemetry`] the
+//! Prometheus metrics. The API reaches the model only through the predictor and the worker.
+
+pub mod datasets;
+pub mod dto;
+pub mod error;
+pub mod evaluations;
+pub mod health;
+pub mod models;
+pub mod predict;
+pub mod telemetry;
+pub mod worker;
+
+use crate::model::ParkDiffusion;
+use crate::sample::SampleSet;
+use crate::train::checkpoint::Checkpoint;
+use axum::Router;
+use axum::extract::DefaultBodyLimit;
+use axum::http::HeaderValue;
+use error::{ApiError, ApiResult, ErrorKind};
+use std::path::PathBuf;
+use std::sync::{Arc, OnceLock};
+use std::time::Duration;
+use tower_http::cors::CorsLayer;
+use tower_http::services::ServeDir;
+use tower_http::trace::TraceLayer;
+use utoipa::OpenApi;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_swagger_ui::SwaggerUi;
+
+/// Documented limits of a posted scene (beyond them: `too_large`).
+pub const MAX_AGENTS: usize = 64;
+pub const MAX_POLYLINES: usize = 256;
+pub const MAX_POINTS: usize = 512;
+/// Default request body limit, bytes.
+pub const BODY_LIMIT: usize = 1 << 20;
+
+#[derive(Clone, Debug)]
+pub struct ServerConfig {
+    pub body_limit: usize,
+    /// Origins allowed by CORS; none: same-origin only.
+    pub cors_origins: Vec<String>,
+    /// Agents that may be in inference at once.
+    pub inference_agents: u32,
+    pub queue_wait: Duration,
+    pub timeout: Duration,
+    pub static_dir: PathBuf,
+}
+
+impl Default for ServerConfig {
+    fn default() -> ServerConfig {
+        ServerConfig {
+            body_limit: BODY_LIMIT,
+            cors_origins: Vec::new(),
+            inference_agents: 256,
+            queue_wait: Duration::from_millis(250),
+            timeout: Duration::from_secs(10),
+            static_dir: PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/static")),
+        }
+    }
+}
+
+/// The model a server predicts with.
+pub struct ServedModel {
+    pub name: String,
+    pub model: ParkDiffusion,
+    pub checkpoint: Checkpoint,
+    pub parameters: usize,
+    /// The directory's `report.json`, if it has one.
+    pub report: Option<serde_json::Value>,
+}
+
+pub struct Dataset {
+    pub name: String,
+    pub set: Arc<SampleSet>,
+    pub hash: String,
+}
+
+/// What a ready server holds.
+pub struct Loaded {
+    pub model: Arc<ServedModel>,
+    pub datasets: Vec<Arc<Dataset>>,
+}
+
+struct Inner {
+    config: ServerConfig,
+    loaded: OnceLock<Loaded>,
+    worker: worker::Worker,
+    telemetry: telemetry::Telemetry,
+    jobs: evaluations::Jobs,
+}
+
+#[derive(Clone)]
+pub struct AppState(Arc<Inner>);
+
+impl AppState {
+    /// A server that is alive but not ready until [`AppState::set_loaded`].
+    pub fn new(config: ServerConfig) -> AppState {
+        let worker = worker::Worker::new(config.inference_agents, config.queue_wait, config.timeout);
+        AppState(Arc::new(Inner {
+            config,
+            loaded: OnceLock::new(),
+            worker,
+            telemetry: Default::default(),
+            jobs: Default::default(),
+        }))
+    }
+
+    /// Makes the server ready; a second call is ignored.
+    pub fn set_loaded(&self, loaded: Loaded) {
+        let _ = self.0.loaded.set(loaded);
+    }
+
+    pub fn loaded(&self) -> ApiResult<&Loaded> {
+        self.0.loaded.get().ok_or_else(|| ApiError::new(ErrorKind::NotReady, "the model and data are still loading"))
+    }
+
+    pub fn dataset(&self, name: &str) -> ApiResult<Arc<Dataset>> {
+        let loaded = self.loaded()?;
+        loaded.datasets.iter().find(|d| d.name == name).cloned().ok_or_else(|| {
+            let known: Vec<&str> = loaded.datasets.iter().map(|d| d.name.as_str()).collect();
+            ApiError::not_found(format!("dataset `{name}` (known: {})", known.join(", ")))
+        })
+    }
+
+    pub fn worker(&self) -> &worker::Worker {
+        &self.0.worker
+    }
+
+    pub fn telemetry(&self) -> &telemetry::Telemetry {
+        &self.0.telemetry
+    }
+
+    fn jobs(&self) -> &evaluations::Jobs {
+        &self.0.jobs
+    }
+}
+
+#[derive(OpenApi)]
+#[openapi(
+    info(
+        title = "ParkDiffusion API",
+        description = "Multi-agent, multi-modal trajectory prediction for parking lots (ParkDiffusion). \
+Errors share one shape, `{kind, message}`; the status of each kind: malformed_json 400, invalid_field 422, too_large 422, \
+payload_too_large 413, not_found 404, not_ready 503, busy 429 (with Retry-After), timeout 504, internal 500. \
+Limits of a posted scene: 64 agents, T_p states per agent, 256 polylines of at most 512 points; request bodies \
+up to 1 MiB by default (`serve --body-limit`). Coordinates are metres, angles radians, times seconds."
+    ),
+    components(schemas(error::ApiError, error::ErrorKind)),
+    tags((name = "health"), (name = "models"), (name = "datasets"), (name = "predict"), (name = "evaluations"))
+)]
+struct ApiDoc;
+
+/// The API routes and their OpenAPI document, from the same annotations.
+fn api() -> (Router<AppState>, utoipa::openapi::OpenApi) {
+    OpenApiRouter::with_openapi(ApiDoc::openapi())
+        .nest(
+            "/api/v1",
+            OpenApiRouter::new()
+                .merge(health::routes())
+                .merge(models::routes())
+                .merge(datasets::routes())
+                .merge(predict::routes())
+                .merge(evaluations::routes()),
+        )
+        .split_for_parts()
+}
+
+/// The OpenAPI document that `openapi/openapi.json` holds.
+pub fn openapi() -> utoipa::openapi::OpenApi {
+    api().1
+}
+
+/// The whole server: the API, `/metrics`, Swagger UI at `/docs` and the demo page.
+pub fn app(state: AppState) -> Router {
+    let (api, spec) = api();
+    let config = &state.0.config;
+    let origins: Vec<HeaderValue> = config.cors_origins.iter().filter_map(|o| o.parse().ok()).collect();
+    let cors = CorsLayer::new()
+        .allow_origin(origins)
+        .allow_methods([axum::http::Method::GET, axum::http::Method::POST])
+        .allow_headers([axum::http::header::CONTENT_TYPE]);
+    api.route("/metrics", axum::routing::get(metrics))
+        .merge(SwaggerUi::new("/docs").url("/api/v1/openapi.json", spec))
+        .fallback_service(ServeDir::new(&config.static_dir))
+        .layer(axum::middleware::from_fn_with_state(state.clone(), telemetry::track))
+        .layer(DefaultBodyLimit::max(config.body_limit))
+        .layer(cors)
+        .layer(TraceLayer::new_for_http())
+        .with_state(state)
+}
+
+async fn metrics(axum::extract::State(state): axum::extract::State<AppState>) -> impl axum::response::IntoResponse {
+    ([(axum::http::header::CONTENT_TYPE, "text/plain; version=0.0.4")], state.telemetry().render())
+}
+
+/// Serves `app(state)` on `listener` until SIGINT or SIGTERM, finishing the requests in flight.
+pub async fn serve(state: AppState, listener: tokio::net::TcpListener) -> std::io::Result<()> {
+    axum::serve(listener, app(state)).with_graceful_shutdown(shutdown()).await
+}
+
+async fn shutdown() {
+    let interrupt = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let terminate = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let terminate = std::future::pending::<()>();
+    tokio::select! { _ = interrupt => {}, _ = terminate => {} }
+    tracing::info!("shutting down: finishing the requests in flight");
+}

@@ -1,0 +1,400 @@
+//! The HTTP API through `app(state)` (no socket): every endpoint, every documented error, the
+//! limits, the worker's bounds, the metrics and the OpenAPI drift check.
+
+use axum::body::Body;
+use axum::http::{Request, StatusCode, header};
+use http_body_util::BodyExt;
+use parkdiffusion::api::error::ErrorKind;
+use parkdiffusion::api::worker::Worker;
+use parkdiffusion::api::{AppState, Dataset, Loaded, ServedModel, ServerConfig, app};
+use parkdiffusion::sample::{SampleConfig, Split, build_set};
+use parkdiffusion::sim::{SimConfig, simulate_recording};
+use parkdiffusion::train::checkpoint::{load_model, parameter_count};
+use parkdiffusion::train::{TrainConfig, train};
+use serde_json::{Value, json};
+use std::sync::{Arc, OnceLock};
+use std::time::Duration;
+use tower::ServiceExt;
+
+/// One tiny trained model and dataset for all tests (trained once).
+fn loaded() -> &'static (Arc<ServedModel>, Arc<Dataset>) {
+    static ONCE: OnceLock<(Arc<ServedModel>, Arc<Dataset>)> = OnceLock::new();
+    ONCE.get_or_init(|| {
+        let cfg = SimConfig { recordings: 2, minutes: 0.5, warmup_s: 90.0, ..SimConfig::default() };
+        let recs: Vec<_> = (0..2).map(|i| simulate_recording(&cfg, i).0).collect();
+        let names: Vec<String> = recs.iter().map(|r| r.name.clone()).collect();
+        let set = build_set(&recs, &SampleConfig::default(), Split::by_tenths(&names)).unwrap().0;
+        let dir = std::env::temp_dir().join(format!("pd-api-{}", std::process::id()));
+        let tiny = TrainConfig {
+            dim: 16,
+            heads: 2,
+            hidden: 32,
+            modes: 3,
+            batch_size: 8,
+            denoiser_epochs: 1,
+            initializer_epochs: 1,
+            samples_per_epoch: Some(32),
+            val_samples: 8,
+            ..TrainConfig::default()
+        };
+        train(&set, "hash", &tiny, &dir, false).unwrap();
+        let (model, checkpoint) = load_model(&dir).unwrap();
+        let parameters = parameter_count(&dir).unwrap();
+        let served = ServedModel { name: "tiny".into(), model, checkpoint, parameters, report: Some(json!({"table_1": {}})) };
+        (Arc::new(served), Arc::new(Dataset { name: "sim".into(), set: Arc::new(set), hash: "hash".into() }))
+    })
+}
+
+fn ready_state(config: ServerConfig) -> AppState {
+    let state = AppState::new(config);
+    let (m, d) = loaded();
+    state.set_loaded(Loaded { model: m.clone(), datasets: vec![d.clone()] });
+    state
+}
+
+async fn call(state: &AppState, method: &str, uri: &str, body: Option<&str>) -> (StatusCode, axum::http::HeaderMap, Vec<u8>) {
+    let mut req = Request::builder().method(method).uri(uri);
+    if body.is_some() {
+        req = req.header(header::CONTENT_TYPE, "application/json");
+    }
+    let req = req.body(body.map_or(Body::empty(), |b| Body::from(b.to_string()))).unwrap();
+    let res = app(state.clone()).oneshot(req).await.unwrap();
+    let (status, headers) = (res.status(), res.headers().clone());
+    (status, headers, res.into_body().collect().await.unwrap().to_bytes().to_vec())
+}
+
+async fn json_of(state: &AppState, method: &str, uri: &str, body: Option<&str>) -> (StatusCode, Value) {
+    let (s, _, b) = call(state, method, uri, body).await;
+    (s, serde_json::from_slice(&b).unwrap_or_else(|_| panic!("{uri}: not JSON: {}", String::from_utf8_lossy(&b))))
+}
+
+/// An error answer: its status and kind, and a message naming `needle`.
+async fn expect_error(
+    state: &AppState,
+    method: &str,
+    uri: &str,
+    body: Option<&str>,
+    status: StatusCode,
+    kind: &str,
+    needle: &str,
+) {
+    let (s, v) = json_of(state, method, uri, body).await;
+    assert_eq!(s, status, "{uri}: {v}");
+    assert_eq!(v["kind"], kind, "{uri}: {v}");
+    let message = v["message"].as_str().unwrap();
+    assert!(message.contains(needle), "{uri}: `{message}` does not name `{needle}`");
+    assert!(!message.contains("panicked") && !message.contains("backtrace"), "{message}");
+}
+
+#[tokio::test]
+async fn health_and_readiness() {
+    let state = AppState::new(ServerConfig::default());
+    assert_eq!(json_of(&state, "GET", "/api/v1/health", None).await.0, StatusCode::OK);
+    let (s, v) = json_of(&state, "GET", "/api/v1/ready", None).await;
+    assert_eq!((s, v["ready"].clone()), (StatusCode::SERVICE_UNAVAILABLE, json!(false)));
+    expect_error(&state, "GET", "/api/v1/datasets", None, StatusCode::SERVICE_UNAVAILABLE, "not_ready", "loading").await;
+    let state = ready_state(ServerConfig::default());
+    let (s, v) = json_of(&state, "GET", "/api/v1/ready", None).await;
+    assert_eq!((s, v["model"].clone()), (StatusCode::OK, json!("tiny")));
+}
+
+#[tokio::test]
+async fn models_and_reports() {
+    let state = ready_state(ServerConfig::default());
+    let (s, v) = json_of(&state, "GET", "/api/v1/models", None).await;
+    assert_eq!(s, StatusCode::OK);
+    assert!(v[0]["parameters"].as_u64().unwrap() > 1000);
+    assert_eq!(v[0]["config"]["modes"], 3);
+    assert_eq!(v[0]["provenance"]["data_hash"], "hash");
+    assert_eq!(json_of(&state, "GET", "/api/v1/models/tiny/report", None).await.0, StatusCode::OK);
+    expect_error(&state, "GET", "/api/v1/models/other/report", None, StatusCode::NOT_FOUND, "not_found", "other").await;
+}
+
+#[tokio::test]
+async fn datasets_scenes_and_maps() {
+    let state = ready_state(ServerConfig::default());
+    let (_, d) = loaded();
+    let (s, v) = json_of(&state, "GET", "/api/v1/datasets", None).await;
+    assert_eq!(s, StatusCode::OK);
+    assert_eq!(v[0]["samples"].as_u64().unwrap() as usize, d.set.samples.len());
+    let (_, page) = json_of(&state, "GET", "/api/v1/datasets/sim/scenes?limit=2&offset=1", None).await;
+    assert_eq!(page["scenes"].as_array().unwrap().len(), 2);
+    assert_eq!(page["scenes"][0]["id"], 1);
+    assert_eq!(page["total"].as_u64().unwrap() as usize, d.set.samples.len());
+    let (_, busy) = json_of(&state, "GET", "/api/v1/datasets/sim/scenes?min_agents=5&class=pedestrian&limit=500", None).await;
+    for s in busy["scenes"].as_array().unwrap() {
+        assert!(s["agents"].as_u64().unwrap() >= 5 && s["pedestrians"].as_u64().unwrap() >= 1);
+    }
+    assert!(busy["total"].as_u64().unwrap() < page["total"].as_u64().unwrap());
+    let bad = StatusCode::UNPROCESSABLE_ENTITY;
+    expect_error(&state, "GET", "/api/v1/datasets/sim/scenes?class=horse", None, bad, "invalid_field", "class").await;
+    expect_error(&state, "GET", "/api/v1/datasets/sim/scenes?limit=0", None, bad, "invalid_field", "limit").await;
+    expect_error(&state, "GET", "/api/v1/datasets/sim/scenes?limit=abc", None, bad, "invalid_field", "limit").await;
+    expect_error(&state, "GET", "/api/v1/datasets/none/scenes", None, StatusCode::NOT_FOUND, "not_found", "none").await;
+    expect_error(&state, "GET", "/api/v1/datasets/sim/scenes?recording=X", None, StatusCode::NOT_FOUND, "not_found", "X").await;
+
+    let (s, world) = json_of(&state, "GET", "/api/v1/datasets/sim/scenes/3", None).await;
+    assert_eq!(s, StatusCode::OK);
+    let (_, ego) = json_of(&state, "GET", "/api/v1/datasets/sim/scenes/3?frame=ego", None).await;
+    let now = |v: &Value| v["agents"][0]["history"].as_array().unwrap().last().unwrap().clone();
+    assert!(now(&ego)["x"].as_f64().unwrap().abs() < 1e-4 && now(&ego)["heading"].as_f64().unwrap().abs() < 1e-4);
+    assert!((now(&world)["x"].as_f64().unwrap() - world["ego"]["x"].as_f64().unwrap()).abs() < 1e-3);
+    assert_eq!(world["agents"].as_array().unwrap().len(), d.set.samples[3].agents.len());
+    assert_eq!(world["agents"][0]["future"].as_array().unwrap().len(), 10);
+    let n = d.set.samples.len();
+    expect_error(&state, "GET", &format!("/api/v1/datasets/sim/scenes/{n}"), None, StatusCode::NOT_FOUND, "not_found", "scene")
+        .await;
+    expect_error(&state, "GET", "/api/v1/datasets/sim/scenes/abc", None, bad, "invalid_field", "path").await;
+    expect_error(&state, "GET", "/api/v1/datasets/sim/scenes/1?frame=moon", None, bad, "invalid_field", "frame").await;
+
+    let rec = &d.set.recordings[0].name;
+    let (s, map) = json_of(&state, "GET", &format!("/api/v1/datasets/sim/recordings/{rec}/map"), None).await;
+    assert_eq!(s, StatusCode::OK);
+    assert!(map["hard_polylines"].as_array().unwrap().len() > 100);
+    expect_error(&state, "GET", "/api/v1/datasets/sim/recordings/nope/map", None, StatusCode::NOT_FOUND, "not_found", "nope")
+        .await;
+}
+
+fn check_modes(prediction: &Value, k: usize) {
+    for a in prediction["agents"].as_array().unwrap() {
+        let modes = a["modes"].as_array().unwrap();
+        assert_eq!(modes.len(), k);
+        let p: Vec<f64> = modes.iter().map(|m| m["probability"].as_f64().unwrap()).collect();
+        assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-3 && p.windows(2).all(|w| w[0] >= w[1]), "{p:?}");
+        for m in modes {
+            assert_eq!(m["points"].as_array().unwrap().len(), 10);
+        }
+    }
+}
+
+#[tokio::test]
+async fn predicting_a_stored_scene() {
+    let state = ready_state(ServerConfig::default());
+    let (s, v) = json_of(&state, "POST", "/api/v1/datasets/sim/scenes/2/predict", Some("{}")).await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    assert_eq!(v["agents"].as_array().unwrap().len(), loaded().1.set.samples[2].agents.len());
+    check_modes(&v, 3);
+    let (_, two) =
+        json_of(&state, "POST", "/api/v1/datasets/sim/scenes/2/predict", Some(r#"{"modes": 2, "hide_polylines": 50}"#)).await;
+    check_modes(&two, 2);
+    let (_, ego) = json_of(&state, "POST", "/api/v1/datasets/sim/scenes/2/predict", Some(r#"{"frame": "ego"}"#)).await;
+    assert_eq!(ego["frame_of_reference"], "ego");
+
+    let (bad, url) = (StatusCode::UNPROCESSABLE_ENTITY, "/api/v1/datasets/sim/scenes/2/predict");
+    expect_error(&state, "POST", url, Some(r#"{"modes": 0}"#), bad, "invalid_field", "modes").await;
+    expect_error(&state, "POST", url, Some(r#"{"modes": 4}"#), bad, "invalid_field", "modes").await;
+    expect_error(&state, "POST", url, Some(r#"{"steps": 1000}"#), bad, "invalid_field", "steps").await;
+    expect_error(&state, "POST", url, Some(r#"{"hide_polylines": 150}"#), bad, "invalid_field", "hide_polylines").await;
+    expect_error(&state, "POST", url, Some(r#"{"colour": 1}"#), bad, "invalid_field", "colour").await;
+    expect_error(&state, "POST", url, Some(r#"{"modes": "six"}"#), bad, "invalid_field", "modes").await;
+    expect_error(&state, "POST", url, Some("{nope"), StatusCode::BAD_REQUEST, "malformed_json", "").await;
+    expect_error(&state, "POST", url, None, StatusCode::BAD_REQUEST, "malformed_json", "Content-Type").await;
+    let missing = "/api/v1/datasets/sim/scenes/999999/predict";
+    expect_error(&state, "POST", missing, Some("{}"), StatusCode::NOT_FOUND, "not_found", "999999").await;
+}
+
+fn walker(x: f64, y: f64, n: usize) -> Value {
+    json!({"agent_type": "Pedestrian", "history": (0..n).map(|k| json!({"x": x, "y": y + 0.5 * k as f64})).collect::<Vec<_>>()})
+}
+
+fn posted(dx: f64, dy: f64) -> Value {
+    let ego: Vec<Value> = (0..10).map(|k| json!({"x": dx + k as f64, "y": dy})).collect();
+    let mut far = walker(dx + 100.0, dy, 3);
+    far["id"] = json!("far");
+    json!({
+        "agents": [{"id": "ego", "agent_type": "Car", "history": ego}, walker(dx + 12.0, dy + 3.0, 4), far,
+                   {"id": "thing", "agent_type": "Undefined", "history": [{"x": dx + 5.0, "y": dy + 2.0}]}],
+        "polylines": [{"kind": "hard", "closed": true, "points": [[dx + 15.0, dy + 5.0], [dx + 19.8, dy + 5.0], [dx + 19.8, dy + 7.0]]},
+                      {"kind": "soft", "points": [[dx, dy - 3.0], [dx + 30.0, dy - 3.0]]}],
+        "options": {"modes": 3}
+    })
+}
+
+#[tokio::test]
+async fn predicting_a_posted_scene() {
+    let state = ready_state(ServerConfig::default());
+    let (s, v) = json_of(&state, "POST", "/api/v1/predict", Some(&posted(0.0, 0.0).to_string())).await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    let ids: Vec<&str> = v["agents"].as_array().unwrap().iter().map(|a| a["id"].as_str().unwrap()).collect();
+    assert_eq!(ids, ["ego", "1"]);
+    let skipped: Vec<&str> = v["skipped"].as_array().unwrap().iter().map(|a| a["id"].as_str().unwrap()).collect();
+    assert_eq!(skipped, ["far", "thing"]);
+    check_modes(&v, 3);
+    // The same scene moved: the predictions move with it (they are in the caller's frame).
+    let (_, moved) = json_of(&state, "POST", "/api/v1/predict", Some(&posted(250.0, -40.0).to_string())).await;
+    for (a, b) in v["agents"].as_array().unwrap().iter().zip(moved["agents"].as_array().unwrap()) {
+        let (p, q) = (&a["modes"][0]["points"][9], &b["modes"][0]["points"][9]);
+        assert!((q[0].as_f64().unwrap() - p[0].as_f64().unwrap() - 250.0).abs() < 1e-2, "{p} {q}");
+        assert!((q[1].as_f64().unwrap() - p[1].as_f64().unwrap() + 40.0).abs() < 1e-2, "{p} {q}");
+    }
+
+    let (bad, url) = (StatusCode::UNPROCESSABLE_ENTITY, "/api/v1/predict");
+    let with = |f: &dyn Fn(&mut Value)| {
+        let mut v = posted(0.0, 0.0);
+        f(&mut v);
+        v.to_string()
+    };
+    let cases: Vec<(String, &str, &str)> = vec![
+        (with(&|v| v["agents"] = json!([])), "invalid_field", "agents"),
+        (with(&|v| v["agents"] = json!((0..65).map(|i| walker(i as f64, 0.0, 2)).collect::<Vec<_>>())), "too_large", "agents"),
+        (with(&|v| v["agents"][1] = walker(1.0, 1.0, 11)), "too_large", "agents[1].history"),
+        (with(&|v| v["agents"][1]["history"] = json!([])), "invalid_field", "agents[1].history"),
+        (with(&|v| v["agents"][1]["agent_type"] = json!("Horse")), "invalid_field", "agents[1].agent_type"),
+        (with(&|v| v["agents"][0]["history"][3]["x"] = json!(1e300)), "invalid_field", "agents[0].history[3].x"),
+        (with(&|v| v["agents"][1]["size"] = json!([-1.0, 1.0])), "invalid_field", "agents[1].size[0]"),
+        (with(&|v| v["ego"] = json!(1)), "invalid_field", "ego"),
+        (with(&|v| v["ego"] = json!(9)), "invalid_field", "ego"),
+        (with(&|v| v["polylines"][0]["points"] = json!([[1.0, 2.0]])), "invalid_field", "polylines[0].points"),
+        (with(&|v| v["polylines"][0]["kind"] = json!("wall")), "invalid_field", "polylines[0].kind"),
+        (with(&|v| v["options"]["modes"] = json!(7)), "invalid_field", "options.modes"),
+        (with(&|v| v["agents"][0]["history"][0]["y"] = json!("north")), "invalid_field", "agents[0].history[0].y"),
+    ];
+    for (body, kind, field) in cases {
+        expect_error(&state, "POST", url, Some(&body), bad, kind, field).await;
+    }
+    // JSON has no NaN or infinity; such numbers are not JSON.
+    let nan = posted(0.0, 0.0).to_string().replacen("0.0", "NaN", 1);
+    expect_error(&state, "POST", url, Some(&nan), StatusCode::BAD_REQUEST, "malformed_json", "").await;
+    let inf = posted(0.0, 0.0).to_string().replacen("1.0", "1e999", 1);
+    let (s, v) = json_of(&state, "POST", url, Some(&inf)).await;
+    assert!(s.is_client_error() && v["kind"].is_string(), "{s} {v}");
+}
+
+#[tokio::test]
+async fn no_input_makes_the_server_fail() {
+    let state = ready_state(ServerConfig::default());
+    let base = posted(0.0, 0.0).to_string();
+    let mut rng = 0x9e37_79b9_7f4a_7c15u64;
+    for i in 0..200 {
+        // Cut, duplicate and substitute bytes of a valid body.
+        let mut bytes = base.clone().into_bytes();
+        for _ in 0..1 + i % 4 {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            let at = (rng as usize) % bytes.len();
+            match rng % 3 {
+                0 => bytes.truncate(at.max(1)),
+                1 => bytes[at] = b"0123456789-.e,:[]{}\"x"[(rng >> 8) as usize % 21],
+                _ => bytes.insert(at, b'9'),
+            }
+        }
+        let body = String::from_utf8_lossy(&bytes).to_string();
+        let (s, _, b) = call(&state, "POST", "/api/v1/predict", Some(&body)).await;
+        assert!(s == StatusCode::OK || s.is_client_error(), "{s} for {body}");
+        if s != StatusCode::OK {
+            let v: Value = serde_json::from_slice(&b).unwrap();
+            assert!(v["kind"].is_string() && v["message"].is_string());
+        }
+    }
+}
+
+#[tokio::test]
+async fn the_body_limit_answers_413() {
+    let state = ready_state(ServerConfig { body_limit: 2_000, ..Default::default() });
+    let (s, v) = json_of(&state, "POST", "/api/v1/predict", Some(&posted(0.0, 0.0).to_string().repeat(4))).await;
+    assert_eq!((s, v["kind"].clone()), (StatusCode::PAYLOAD_TOO_LARGE, json!("payload_too_large")));
+}
+
+#[tokio::test]
+async fn the_worker_is_bounded_and_times_out() {
+    let worker = Arc::new(Worker::new(4, Duration::from_millis(20), Duration::from_millis(300)));
+    let slow = worker.clone();
+    let hold = tokio::spawn(async move { slow.run(4, || std::thread::sleep(Duration::from_millis(200))).await.is_ok() });
+    tokio::time::sleep(Duration::from_millis(50)).await;
+    let busy = worker.run(1, || ()).await.err().expect("all agents are taken");
+    assert_eq!(busy.kind, ErrorKind::Busy);
+    let response = axum::response::IntoResponse::into_response(busy);
+    assert_eq!(response.status(), StatusCode::TOO_MANY_REQUESTS);
+    assert!(response.headers().contains_key(header::RETRY_AFTER));
+    assert!(hold.await.unwrap());
+    assert!(worker.run(2, || ()).await.is_ok(), "the agents are free again");
+    let late = worker.run(1, || std::thread::sleep(Duration::from_millis(600))).await.err().expect("over the timeout");
+    assert_eq!((late.kind, late.kind.status()), (ErrorKind::Timeout, StatusCode::GATEWAY_TIMEOUT));
+}
+
+#[tokio::test]
+async fn evaluation_jobs_report_progress_and_results() {
+    let state = ready_state(ServerConfig::default());
+    let body = r#"{"dataset": "sim", "split": "all", "predictor": "model", "limit": 12}"#;
+    let (s, job) = json_of(&state, "POST", "/api/v1/evaluations", Some(body)).await;
+    assert_eq!((s, job["total"].clone()), (StatusCode::ACCEPTED, json!(12)));
+    let id = job["id"].as_u64().unwrap();
+    let mut done = Value::Null;
+    for _ in 0..200 {
+        let (_, v) = json_of(&state, "GET", &format!("/api/v1/evaluations/{id}"), None).await;
+        if v["state"] != "running" {
+            done = v;
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert_eq!(done["state"], "done", "{done}");
+    assert_eq!(done["done"], 12);
+    assert_eq!(done["result"]["data"]["samples"], 12);
+    assert!(done["result"]["predictors"][0]["groups"]["all"]["min_fde"].as_f64().unwrap().is_finite());
+    let bad = StatusCode::UNPROCESSABLE_ENTITY;
+    let url = "/api/v1/evaluations";
+    expect_error(&state, "POST", url, Some(r#"{"dataset": "sim", "predictor": "oracle"}"#), bad, "invalid_field", "predictor")
+        .await;
+    expect_error(
+        &state,
+        "POST",
+        url,
+        Some(r#"{"dataset": "sim", "predictor": "cv", "split": "x"}"#),
+        bad,
+        "invalid_field",
+        "split",
+    )
+    .await;
+    expect_error(&state, "POST", url, Some(r#"{"dataset": "x", "predictor": "cv"}"#), StatusCode::NOT_FOUND, "not_found", "x")
+        .await;
+    expect_error(&state, "GET", "/api/v1/evaluations/99", None, StatusCode::NOT_FOUND, "not_found", "99").await;
+}
+
+#[tokio::test]
+async fn metrics_docs_and_the_page() {
+    let state = ready_state(ServerConfig::default());
+    json_of(&state, "GET", "/api/v1/health", None).await;
+    json_of(&state, "POST", "/api/v1/datasets/sim/scenes/1/predict", Some("{}")).await;
+    let (s, headers, body) = call(&state, "GET", "/metrics", None).await;
+    let text = String::from_utf8(body).unwrap();
+    assert_eq!(s, StatusCode::OK);
+    assert!(headers[header::CONTENT_TYPE].to_str().unwrap().starts_with("text/plain"));
+    assert!(text.contains(r#"parkdiffusion_requests_total{method="GET",route="/api/v1/health",status="200"} 1"#), "{text}");
+    assert!(text.contains("parkdiffusion_inference_seconds_count 1"), "{text}");
+    assert!(text.contains("parkdiffusion_agents_per_prediction_bucket"), "{text}");
+    let (s, _, page) = call(&state, "GET", "/", None).await;
+    assert!(s == StatusCode::OK && String::from_utf8_lossy(&page).contains("<canvas"));
+    let (s, _, js) = call(&state, "GET", "/app.js", None).await;
+    assert!(s == StatusCode::OK && String::from_utf8_lossy(&js).contains("selftest"));
+    let (s, _, docs) = call(&state, "GET", "/docs/", None).await;
+    assert!(s == StatusCode::OK && String::from_utf8_lossy(&docs).contains("swagger"), "{s}");
+    let (s, spec) = json_of(&state, "GET", "/api/v1/openapi.json", None).await;
+    assert!(s == StatusCode::OK && spec["paths"]["/api/v1/predict"].is_object());
+}
+
+#[test]
+fn the_committed_openapi_document_matches_the_code() {
+    let generated = parkdiffusion::api::openapi().to_pretty_json().unwrap() + "\n";
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/openapi/openapi.json");
+    let committed = std::fs::read_to_string(path).unwrap_or_default();
+    assert!(
+        generated == committed,
+        "openapi/openapi.json is out of date: run `cargo run --release -- openapi --out openapi/openapi.json`"
+    );
+    // Every error response names the shared error shape, and every response has a description.
+    let spec: Value = serde_json::from_str(&generated).unwrap();
+    for (path, item) in spec["paths"].as_object().unwrap() {
+        for (method, op) in item.as_object().unwrap() {
+            for (code, response) in op["responses"].as_object().unwrap() {
+                assert!(response["description"].as_str().is_some_and(|d| !d.is_empty()), "{method} {path} {code}");
+                if code.starts_with('4') || code.starts_with('5') {
+                    let schema = &response["content"]["application/json"]["schema"];
+                    let named = schema["$ref"].as_str().is_some_and(|r| r.ends_with("ApiError")) || path.ends_with("/ready");
+                    assert!(named, "{method} {path} {code}: {schema}");
+                }
+            }
+        }
+    }
+}
