@@ -49,11 +49,20 @@ function fit() {
 }
 
 // --- drawing ---------------------------------------------------------------------------------
-function line(points, color, width, dash = []) {
+// Map pieces do not say whether they were closed outlines (parked cars): a piece whose ends
+// are close compared with its length is drawn closed.
+function looksClosed(pts) {
+  let length = 0;
+  for (let i = 1; i < pts.length; i++) length += Math.hypot(pts[i][0] - pts[i - 1][0], pts[i][1] - pts[i - 1][1]);
+  const gap = Math.hypot(pts[0][0] - pts.at(-1)[0], pts[0][1] - pts.at(-1)[1]);
+  return pts.length > 3 && gap < 0.3 * length;
+}
+function line(points, color, width, dash = [], outline = false) {
   const pts = points.filter(Boolean);
   if (pts.length < 2) return;
   ctx.beginPath();
   pts.forEach((p, i) => { const [x, y] = toPx(p); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); });
+  if (outline && looksClosed(pts)) ctx.closePath();
   ctx.strokeStyle = color; ctx.lineWidth = width; ctx.setLineDash(dash); ctx.stroke(); ctx.setLineDash([]);
 }
 function footprint(agent, pose, color) {
@@ -73,7 +82,7 @@ function draw() {
   if (!sc) return;
   const map = state.map || { soft_polylines: sc.soft_polylines, hard_polylines: sc.hard_polylines };
   map.soft_polylines.forEach((l) => line(l, COLORS.soft, 1));
-  map.hard_polylines.forEach((l) => line(l, COLORS.hard, 1.5));
+  map.hard_polylines.forEach((l) => line(l, COLORS.hard, 1.5, [], true));
   let predictions = 0;
   const current = (a) => a.history[a.history.length - 1];
   sc.agents.forEach((a, i) => {

@@ -45,7 +45,7 @@ pub struct ModelInfo {
     #[schema(value_type = Object)]
     pub training: serde_json::Value,
     /// The shipped evaluation report (`report.json`), when the model directory has one.
-    #[schema(value_type = Object)]
+    #[schema(value_type = Option<Object>)]
     pub report: Option<serde_json::Value>,
 }
 
@@ -326,7 +326,7 @@ pub struct EvaluationJob {
     pub done: usize,
     pub total: usize,
     /// The Table I / Table V report, once done.
-    #[schema(value_type = Object)]
+    #[schema(value_type = Option<Object>)]
     pub result: Option<serde_json::Value>,
     pub error: Option<String>,
 }

@@ -1,7 +1,7 @@
 //! The embedded default data set: the simulated Dragon Lake recordings in `data/dlp-sim`, made on
 //! first use, and its sample cache beside them.
 
-use parkdiffusion::sample::{SampleConfig, SampleSet, Split, read_cache, write_cache};
+use parkdiffusion::sample::{SampleConfig, SampleSet, Split, SplitName, read_cache_split, write_cache};
 use parkdiffusion::sim::{SimConfig, simulate as run_simulation};
 use parkdiffusion::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -54,8 +54,13 @@ pub fn read_recordings(dir: &Path) -> Result<Vec<parkdiffusion::scene::Recording
 /// The sample set to evaluate: a given cache, the cache inside a data directory, or one built
 /// from it (and cached there). Without either, the built-in simulated set, made if missing.
 pub fn load_samples(data: Option<PathBuf>, samples: Option<PathBuf>) -> Result<(SampleSet, String)> {
+    load_split(data, samples, SplitName::All)
+}
+
+/// [`load_samples`], keeping the samples of one split only.
+pub fn load_split(data: Option<PathBuf>, samples: Option<PathBuf>, keep: SplitName) -> Result<(SampleSet, String)> {
     if let Some(file) = samples {
-        return read_cache(&file);
+        return read_cache_split(&file, keep);
     }
     let dir = match data {
         Some(dir) => dir,
@@ -70,7 +75,7 @@ pub fn load_samples(data: Option<PathBuf>, samples: Option<PathBuf>) -> Result<(
     };
     let cache = dir.join(CACHE_NAME);
     if cache.exists() {
-        let (set, hash) = read_cache(&cache)?;
+        let (set, hash) = read_cache_split(&cache, keep)?;
         // A cache made with other settings (by `samples --config`) is not the default set.
         if set.config == SampleConfig::default() {
             eprintln!("read samples from {} (delete it to rebuild)", cache.display());
@@ -83,5 +88,9 @@ pub fn load_samples(data: Option<PathBuf>, samples: Option<PathBuf>) -> Result<(
     let (set, _) = parkdiffusion::sample::build_set(&recordings, &SampleConfig::default(), Split::by_tenths(&names))?;
     let hash = write_cache(&cache, &set)?;
     eprintln!("cached them in {}", cache.display());
-    Ok((set, hash))
+    if keep == SplitName::All {
+        return Ok((set, hash));
+    }
+    drop(set);
+    read_cache_split(&cache, keep)
 }

@@ -111,6 +111,9 @@ enum Command {
         /// A DLP directory; default: the built-in simulated set in data/dlp-sim, made on first start.
         #[arg(long)]
         data: Option<PathBuf>,
+        /// The split whose scenes are browsed and scored (all of them take ~0.8 GB for the default set).
+        #[arg(long, value_enum, default_value_t = parkdiffusion::sample::SplitName::Val)]
+        split: parkdiffusion::sample::SplitName,
         /// Largest request body, bytes.
         #[arg(long, default_value_t = parkdiffusion::api::BODY_LIMIT)]
         body_limit: usize,
@@ -168,7 +171,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Inspect { format: Format::Dlp, dir, json } => inspect::run(&dir, json),
         Command::Samples { data, out, config, val, json } => samples::run(&data, &out, config.as_deref(), &val, json.as_deref()),
         Command::Report { model, ablations, configs, samples } => report::run(&model, &ablations, &configs, samples),
-        Command::Serve { addr, model, data, body_limit, cors_origin, inference_agents, timeout_ms } => {
+        Command::Serve { addr, model, data, split, body_limit, cors_origin, inference_agents, timeout_ms } => {
             let config = parkdiffusion::api::ServerConfig {
                 body_limit,
                 cors_origins: cors_origin,
@@ -176,7 +179,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 timeout: std::time::Duration::from_millis(timeout_ms),
                 ..Default::default()
             };
-            serve::serve(serve::ServeArgs { addr, model, data, config })
+            serve::serve(serve::ServeArgs { addr, model, data, split, config })
         }
         Command::Openapi { out } => serve::openapi(out.as_deref()),
         Command::Bench { model, samples, json } => bench::run(model, samples, json),

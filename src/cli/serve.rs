@@ -2,8 +2,9 @@
 //! (by default the shipped model and the built-in simulated set, made on first start), and
 //! `parkdiffusion openapi`: the API's OpenAPI document.
 
-use super::data::{DEFAULT_DATA, load_samples};
+use super::data::{DEFAULT_DATA, load_split};
 use parkdiffusion::api::{AppState, Dataset, Loaded, ServedModel, ServerConfig};
+use parkdiffusion::sample::SplitName;
 use parkdiffusion::train::checkpoint::{load_model, parameter_count};
 use parkdiffusion::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -13,6 +14,8 @@ pub struct ServeArgs {
     pub addr: String,
     pub model: PathBuf,
     pub data: Option<PathBuf>,
+    /// The split whose scenes are served.
+    pub split: SplitName,
     pub config: ServerConfig,
 }
 
@@ -38,7 +41,7 @@ pub fn serve(args: ServeArgs) -> Result<()> {
         let addr = listener.local_addr().map_err(|e| Error::Invalid(format!("--addr: {e}")))?;
         let state = AppState::new(args.config);
         let loading = state.clone();
-        let data = args.data.clone();
+        let (data, split) = (args.data.clone(), args.split);
         // Alive at once, ready once the data is loaded (the first start simulates it).
         tokio::task::spawn_blocking(move || {
             let name = data
@@ -46,7 +49,7 @@ pub fn serve(args: ServeArgs) -> Result<()> {
                 .unwrap_or(Path::new(DEFAULT_DATA))
                 .file_name()
                 .map_or("data".into(), |n| n.to_string_lossy().to_string());
-            match load_samples(data, None) {
+            match load_split(data, None, split) {
                 Ok((set, hash)) => {
                     loading.set_loaded(Loaded { model, datasets: vec![Arc::new(Dataset { name, set: Arc::new(set), hash })] });
                     tracing::info!("ready: model and dataset loaded");

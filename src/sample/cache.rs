@@ -3,7 +3,7 @@
 //! hash (16 ASCII hex digits) of the body, the body length (u64), then the body: the sample
 //! configuration and the split as JSON, the recordings' map pieces, and the samples.
 
-use super::{AgentSample, EgoFrame, Piece, RecordingMap, Sample, SampleConfig, SampleSet, Split, content_hash};
+use super::{AgentSample, EgoFrame, Piece, RecordingMap, Sample, SampleConfig, SampleSet, Split, SplitName, content_hash};
 use crate::scene::{AgentType, Constraint};
 use crate::{Error, Result};
 use std::path::Path;
@@ -142,6 +142,12 @@ impl<'a> Reader<'a> {
 
 /// Reads a cache written by [`write_cache`]; returns the set and its content hash.
 pub fn read_cache(path: &Path) -> Result<(SampleSet, String)> {
+    read_cache_split(path, SplitName::All)
+}
+
+/// [`read_cache`] keeping only the samples of one split (a server that shows the validation
+/// scenes need not hold the training ones); the hash is still that of the whole file.
+pub fn read_cache_split(path: &Path, keep: SplitName) -> Result<(SampleSet, String)> {
     let bytes = crate::error::read_file(path)?;
     let mut r = Reader { bytes: &bytes, at: 0, path };
     if r.take(8).ok() != Some(MAGIC.as_slice()) {
@@ -195,7 +201,9 @@ pub fn read_cache(path: &Path) -> Result<(SampleSet, String)> {
             }
         };
         let (soft, hard) = (ids()?, ids()?);
-        samples.push(Sample { recording, frame, ego, agents, soft, hard });
+        if split.contains(keep, &recordings[recording as usize].name) {
+            samples.push(Sample { recording, frame, ego, agents, soft, hard });
+        }
     }
     Ok((SampleSet { config, recordings, samples, split }, hash))
 }

@@ -13,7 +13,7 @@ mod polylines;
 mod split;
 
 pub use build::{BuildStats, build_recording, build_set, scene_sample};
-pub use cache::{read_cache, write_cache};
+pub use cache::{read_cache, read_cache_split, write_cache};
 pub use features::{FEATURES, agent_features};
 pub use frame::EgoFrame;
 pub use padded::Padded;

@@ -1,0 +1,76 @@
+//! The demo page in a real browser: headless Chromium loads the page from the running server,
+//! runs the page's self-test (click an agent, press "next") and the DOM must show a drawn scene
+//! with predictions, the selected agent's modes and the changed scene. A screenshot is kept in
+//! target/browser/. Needs Debian's `chromium`; `.ci/run` installs it and sets
+//! PARKDIFFUSION_E2E=1, which turns a missing browser into a failure.
+
+mod common;
+
+use common::{Server, model, root, small_data};
+use std::process::Command;
+
+fn chromium() -> Option<&'static str> {
+    ["/usr/bin/chromium", "/usr/bin/chromium-browser"].into_iter().find(|p| std::path::Path::new(p).exists())
+}
+
+fn run_chromium(browser: &str, profile: &std::path::Path, extra: &[&str], url: &str) -> String {
+    let _ = std::fs::remove_dir_all(profile);
+    let out = Command::new(browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--window-size=1280,800",
+            "--virtual-time-budget=10000",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .args(extra)
+        .arg(url)
+        .output()
+        .expect("chromium runs");
+    String::from_utf8_lossy(&out.stdout).to_string()
+}
+
+fn attribute(dom: &str, name: &str) -> Option<String> {
+    let body = &dom[dom.find("<body")?..];
+    let body = &body[..body.find('>')?];
+    let at = body.find(&format!("{name}=\""))? + name.len() + 2;
+    Some(body[at..at + body[at..].find('"')?].to_string())
+}
+
+#[test]
+fn the_demo_draws_scenes_and_predictions_in_a_browser() {
+    let Some(browser) = chromium() else {
+        assert!(std::env::var_os("PARKDIFFUSION_E2E").is_none(), "PARKDIFFUSION_E2E is set but chromium is not installed");
+        eprintln!("skipped: no chromium (install Debian's chromium; .ci/run does)");
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("pd-browser-{}", std::process::id()));
+    let data = small_data(&dir);
+    let server = Server::start(&["--model", &model(), "--data", data.to_str().unwrap(), "--split", "all"]);
+    let page = format!("{}/#selftest", server.url);
+    let dom = run_chromium(browser, &dir.join("profile"), &["--dump-dom"], &page);
+    let get = |n: &str| attribute(&dom, n).unwrap_or_else(|| panic!("the page has no {n}:\n{}", &dom[..dom.len().min(2000)]));
+    assert_eq!(get("data-status"), "drawn");
+    assert!(get("data-agents-drawn").parse::<usize>().unwrap() >= 1);
+    assert!(get("data-predictions-drawn").parse::<usize>().unwrap() >= 1, "no prediction was drawn");
+    assert_eq!(get("data-selftest"), "select:true next:true");
+    assert!(dom.contains("mode-table"), "selecting an agent lists its modes");
+    let first_draw: f64 = get("data-first-draw-ms").parse().unwrap();
+    println!("first draw with predictions after {first_draw} ms (browser clock)");
+
+    let shots = root().join("target/browser");
+    std::fs::create_dir_all(&shots).unwrap();
+    let shot = shots.join("demo.png");
+    let _ = std::fs::remove_file(&shot);
+    run_chromium(browser, &dir.join("profile"), &[&format!("--screenshot={}", shot.display())], &page);
+    let png = std::fs::read(&shot).expect("a screenshot was written");
+    assert!(png.starts_with(b"\x89PNG") && png.len() > 20_000, "the screenshot is empty ({} bytes)", png.len());
+    println!("screenshot: {}", shot.display());
+    let _ = std::fs::remove_dir_all(dir);
+}
