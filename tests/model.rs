@@ -1,12 +1,14 @@
 //! The model's parts on tiny configurations: shapes, masks, gradients for every weight, save and
-//! load, a short overfit, Heun against the closed form, and the acceleration bound.
+//! load, a short overfit, Heun against the closed form, the acceleration bound on the final
+//! modes, and the shipped model.
 
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{Optimizer, VarBuilder, VarMap};
 use parkdiffusion::model::batch::Batch;
 use parkdiffusion::model::kinematics::{G, Kinematics, MU, bound};
-use parkdiffusion::model::{Config, ParkDiffusion};
+use parkdiffusion::model::{Config, Output, ParkDiffusion};
 use parkdiffusion::sample::{SampleConfig, SampleSet, Split, build_set};
+use parkdiffusion::scene::{AgentType, Class};
 use parkdiffusion::sim::{SimConfig, simulate_recording};
 
 fn samples() -> SampleSet {
@@ -167,4 +169,62 @@ fn context_masking_hides_polylines_repeatably() {
     let mut none = sample.clone();
     (none.soft, none.hard) = (Vec::new(), Vec::new());
     assert_eq!(ModelPredictor::new(&m, "model").predict(&set, &none).unwrap(), a, "all hidden is no map at all");
+}
+
+/// The largest acceleration of any real vehicle's mode (the first step against the current
+/// velocity, then the second differences of positions), m/s².
+fn max_vehicle_acceleration(b: &Batch, out: &Output, dt: f64) -> f64 {
+    let (bs, a, k, t, _) = out.trajectories.dims5().unwrap();
+    let y: Vec<f32> = out.trajectories.flatten_all().unwrap().to_vec1().unwrap();
+    let last = b.features.narrow(2, b.features.dim(2).unwrap() - 1, 1).unwrap().squeeze(2).unwrap();
+    let (last, types, real): (Vec<Vec<Vec<f32>>>, Vec<Vec<u32>>, Vec<Vec<f32>>) =
+        (last.to_vec3().unwrap(), b.types.to_vec2().unwrap(), b.agent_mask.to_vec2().unwrap());
+    let mut worst = 0f64;
+    for (i, j) in (0..bs).flat_map(|i| (0..a).map(move |j| (i, j))) {
+        if real[i][j] == 0.0 || AgentType::ALL[types[i][j] as usize].class() == Class::Pedestrian {
+            continue;
+        }
+        let f = &last[i][j];
+        let (p0, v0) = ([f[0] as f64, f[1] as f64], [(f[2].cos() * f[3]) as f64, (f[2].sin() * f[3]) as f64]);
+        for m in 0..k {
+            let at = |s: usize, c: usize| y[(((i * a + j) * k + m) * t + s) * 2 + c] as f64;
+            // Position one step before now, as the current velocity implies it for the first step.
+            let p = |s: isize, c: usize| if s < 0 { p0[c] } else { at(s as usize, c) };
+            let first = [0, 1].map(|c| 2.0 * (at(0, c) - p0[c] - v0[c] * dt) / (dt * dt));
+            worst = worst.max(first[0].hypot(first[1]));
+            for s in 1..t as isize {
+                let d = [0, 1].map(|c| (p(s, c) - 2.0 * p(s - 1, c) + p(s - 2, c)) / (dt * dt));
+                worst = worst.max(d[0].hypot(d[1]));
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn every_vehicle_mode_respects_the_acceleration_bound() {
+    let set = samples();
+    let (_, m) = model(&set);
+    let b = batch(&set, &[0, 1, 2, 3, 4, 5], 64, 48);
+    let worst = max_vehicle_acceleration(&b, &m.predict(&b, None).unwrap(), set.config.dt);
+    assert!(worst <= MU * G + 1e-3, "a vehicle mode accelerates at {worst} m/s²");
+}
+
+#[test]
+fn the_shipped_model_loads_and_predicts() {
+    use parkdiffusion::train::checkpoint::load_model;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/parkdiffusion-sim");
+    let (m, checkpoint) = load_model(&dir).unwrap();
+    assert!(checkpoint.model.components.map && checkpoint.model.components.types && checkpoint.model.components.kinematics);
+    let set = samples();
+    assert_eq!(set.config, checkpoint.model.sample, "the shipped model reads the default samples");
+    let b = batch(&set, &[0, 1, 2, 3], 64, 48);
+    let out = m.predict(&b, None).unwrap();
+    assert_eq!(out.trajectories.dim(2).unwrap(), 6, "K = 6 modes");
+    let values: Vec<f32> = out.trajectories.flatten_all().unwrap().to_vec1().unwrap();
+    assert!(values.iter().all(|v| v.is_finite()));
+    let sums: Vec<Vec<f32>> = out.probabilities.sum(2).unwrap().to_vec2().unwrap();
+    assert!(sums.iter().flatten().all(|s| (s - 1.0).abs() < 1e-5));
+    let worst = max_vehicle_acceleration(&b, &out, set.config.dt);
+    assert!(worst <= MU * G + 1e-3, "a vehicle mode accelerates at {worst} m/s²");
 }

@@ -5,6 +5,7 @@ mod bench;
 mod data;
 mod eval;
 mod inspect;
+mod load;
 mod report;
 mod samples;
 mod serve;
@@ -127,6 +128,19 @@ enum Command {
         #[arg(long, default_value_t = 10_000)]
         timeout_ms: u64,
     },
+    /// Load-test the HTTP prediction endpoint on loopback (prints figures, asserts nothing).
+    Loadtest {
+        #[arg(long, default_value = "models/parkdiffusion-sim")]
+        model: PathBuf,
+        /// Agents in the posted scene.
+        #[arg(long, default_value_t = 25)]
+        agents: usize,
+        /// Seconds at each of 1, 4 and 16 clients.
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Write the API's OpenAPI document (openapi/openapi.json is this output).
     Openapi {
         #[arg(long)]
@@ -181,6 +195,7 @@ pub fn run(cli: Cli) -> Result<()> {
             };
             serve::serve(serve::ServeArgs { addr, model, data, split, config })
         }
+        Command::Loadtest { model, agents, seconds, json } => load::run(model, agents, seconds, json),
         Command::Openapi { out } => serve::openapi(out.as_deref()),
         Command::Bench { model, samples, json } => bench::run(model, samples, json),
         Command::Train { samples, out, config, resume } => train::run(samples, &out, config.as_deref(), resume),

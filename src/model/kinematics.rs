@@ -4,6 +4,8 @@
 //!   ||u|| ≤ μ·g (μ = 0.7, g = 9.81), bounded smoothly: u ← μg · tanh(|u| / μg) · u / |u|.
 //!   For a control held over a step Heun is exact: p += v·dt + u·dt²/2, v += u·dt.
 //! - Pedestrians follow a first-order neural ODE, p' = f(p, u), f a small MLP.
+//! - The denoiser's last steps move the candidates a little, so the final vehicle trajectories are
+//!   held to the bound once more by [`clamp_acceleration`] (a no-op wherever they respect it).
 //!
 //! Positions are relative to the agent's current position, in the ego frame.
 
@@ -24,6 +26,34 @@ pub fn bound(u: &Tensor, limit: f64) -> Result<Tensor> {
     let norm = (u.sqr()?.sum_keepdim(D::Minus1)? + 1e-12)?.sqrt()?;
     let scale = ((&norm / limit)?.tanh()? * limit)?.broadcast_div(&norm)?;
     u.broadcast_mul(&scale)
+}
+
+/// Scales each vector of `a` [.., 2] whose norm exceeds `limit` back to it; the rest stay as they are.
+fn clamp(a: &Tensor, limit: f64) -> Result<Tensor> {
+    let norm = (a.sqr()?.sum_keepdim(D::Minus1)? + 1e-12)?.sqrt()?;
+    a.broadcast_mul(&(norm.recip()? * limit)?.minimum(1.0)?)
+}
+
+/// Positions `p` [n, K, T, 2] (relative, starting from velocity `v0` [n, 2]) whose accelerations
+/// stay within μg: the first step's (2·(p₁ − v₀dt)/dt², exact for a control held over the step)
+/// and every second difference (p₊ − 2p + p₋)/dt² are clamped in turn and the positions rebuilt
+/// from them. Exact point-mass trajectories come back unchanged.
+pub fn clamp_acceleration(p: &Tensor, v0: &Tensor, dt: f64) -> Result<Tensor> {
+    let (n, k, t, _) = p.dims4()?;
+    let dt2 = dt * dt;
+    let target = |step: usize| p.narrow(2, step, 1)?.squeeze(2);
+    let drift = (v0.unsqueeze(1)?.broadcast_as((n, k, 2))? * dt)?;
+    let first = (&drift + (clamp(&((target(0)? - &drift)? * (2.0 / dt2))?, MU * G)? * (dt2 / 2.0))?)?;
+    let mut before = Tensor::zeros((n, k, 2), p.dtype(), p.device())?;
+    let mut out = vec![first];
+    for step in 1..t {
+        let now = out[step - 1].clone();
+        let straight = ((&now * 2.0)? - &before)?;
+        let a = ((target(step)? - &straight)? / dt2)?;
+        out.push((straight + (clamp(&a, MU * G)? * dt2)?)?);
+        before = now;
+    }
+    Tensor::stack(&out, 2)
 }
 
 impl Kinematics {

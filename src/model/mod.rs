@@ -150,9 +150,25 @@ impl ParkDiffusion {
         let (_, velocity) = self.now(b)?;
         let mass = kin.point_mass(&u, &velocity.reshape((bs * a, 2))?)?;
         let walk = kin.pedestrian(&u)?;
-        let ped = self.pedestrians(&b.types)?.reshape((bs * a, 1, 1, 1))?;
-        let mixed = (walk.broadcast_mul(&ped)? + mass.broadcast_mul(&(ped.ones_like()? - &ped)?)?)?;
-        Ok((mixed.reshape((bs, a, k, t, 2))?, logits))
+        Ok((self.by_class(b, &walk, &mass)?.reshape((bs, a, k, t, 2))?, logits))
+    }
+
+    /// `walk` for pedestrians, `mass` for the rest (both [b·a, K, T_f, 2]).
+    fn by_class(&self, b: &Batch, walk: &Tensor, mass: &Tensor) -> Result<Tensor> {
+        let ped = self.pedestrians(&b.types)?.reshape((walk.dim(0)?, 1, 1, 1))?;
+        walk.broadcast_mul(&ped)? + mass.broadcast_mul(&(ped.ones_like()? - &ped)?)?
+    }
+
+    /// With kinematics, the refined point-mass trajectories held to ||a|| ≤ μg once more.
+    fn bounded(&self, b: &Batch, y: Tensor) -> Result<Tensor> {
+        if self.kinematics.is_none() {
+            return Ok(y);
+        }
+        let (bs, a, k, t, _) = y.dims5()?;
+        let flat = y.reshape((bs * a, k, t, 2))?;
+        let (_, velocity) = self.now(b)?;
+        let mass = kinematics::clamp_acceleration(&flat, &velocity.reshape((bs * a, 2))?, self.config.sample.dt)?;
+        self.by_class(b, &flat, &mass)?.reshape((bs, a, k, t, 2))
     }
 
     /// Leapfrog refinement: `y` (relative positions [b, a, K, T_f, 2]) stands in for the sample at
@@ -178,6 +194,7 @@ impl ParkDiffusion {
         let context = self.context(b)?;
         let (proposals, logits) = self.propose(b, &context)?;
         let refined = self.refine(&proposals, &context, steps.unwrap_or(self.config.leapfrog_steps))?;
+        let refined = self.bounded(b, refined)?;
         let (position, _) = self.now(b)?;
         let trajectories = refined.broadcast_add(&position.unsqueeze(2)?.unsqueeze(2)?)?;
         Ok(Output { trajectories, probabilities: candle_nn::ops::softmax(&logits, D::Minus1)? })
