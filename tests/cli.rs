@@ -1,5 +1,6 @@
 //! The command line end to end on a tiny simulated set: simulate → inspect → samples → eval, and
-//! bad input that fails with a clear message and a non-zero exit code.
+//! bad input (data, predictors, a model or data given to `serve`) that fails with a clear message
+//! and a non-zero exit code.
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -59,4 +60,25 @@ fn bad_input_fails_clearly() {
     let o = run(&["inspect", empty.to_str().unwrap()]);
     assert!(!o.status.success() && text(&o).contains("no DLP recording"), "{}", text(&o));
     assert!(!Path::new("/nonexistent/dlp").exists());
+}
+
+#[test]
+fn serve_fails_clearly_on_a_bad_model_or_data() {
+    let o = run(&["serve", "--addr", "127.0.0.1:0", "--model", "/nonexistent/model"]);
+    assert!(!o.status.success() && text(&o).contains("/nonexistent/model"), "{}", text(&o));
+
+    // A model directory whose weights are not safetensors.
+    let dir = std::env::temp_dir().join(format!("pd-bad-model-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/parkdiffusion-sim/config.json");
+    std::fs::copy(shipped, dir.join("config.json")).unwrap();
+    std::fs::write(dir.join("model.safetensors"), b"not weights").unwrap();
+    let o = run(&["serve", "--addr", "127.0.0.1:0", "--model", dir.to_str().unwrap()]);
+    assert!(!o.status.success() && text(&o).contains("model.safetensors"), "{}", text(&o));
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    // The data is loaded after the server listens; a bad directory still ends it with the path.
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/parkdiffusion-sim");
+    let o = run(&["serve", "--addr", "127.0.0.1:0", "--model", model.to_str().unwrap(), "--data", "/nonexistent/dlp"]);
+    assert!(!o.status.success() && text(&o).contains("/nonexistent/dlp"), "{}", text(&o));
 }

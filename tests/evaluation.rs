@@ -60,3 +60,32 @@ fn the_filter_follows_a_turn_that_constant_velocity_misses() {
     assert!(cv.min_fde > 2.0, "constant velocity should leave the circle: {cv:?}");
     assert!(ekf.min_fde < 0.2 * cv.min_fde, "the CTRV filter should follow it: {ekf:?} vs {cv:?}");
 }
+
+#[test]
+fn the_once_protocol_scores_each_agent_once_per_window_start() {
+    use parkdiffusion::eval::{Protocol, Scope, evaluate_some};
+    use parkdiffusion::sample::Centre;
+    use std::collections::HashSet;
+    // Two cars and a walker near each other, every agent a centre: each sample holds all three.
+    let a = track(AgentType::Car, 400, |t| (2.0 * t, 0.0, 0.0, 2.0));
+    let b = track(AgentType::Car, 400, |t| (2.0 * t, 3.0, 0.0, 2.0));
+    let walker = track(AgentType::Pedestrian, 400, |t| (5.0, -8.0 + 1.2 * t, std::f64::consts::FRAC_PI_2, 1.2));
+    let cfg = SampleConfig { centre: Centre::Agents, ..SampleConfig::default() };
+    let split = Split { train: vec![], val: vec!["HAND_0001".into()] };
+    let set = build_set(&[recording(vec![a, b, walker])], &cfg, split).unwrap().0;
+    let windows: HashSet<(u32, u32, u32)> = set
+        .samples
+        .iter()
+        .flat_map(|s| s.agents.iter().filter(|a| a.scored()).map(move |a| (s.recording, s.frame, a.track)))
+        .collect();
+    let count = |protocol| {
+        let scope = Scope { split: SplitName::Val, limit: None, protocol };
+        let e = evaluate_some(&set, &ConstantVelocity, scope, None, &Default::default()).unwrap();
+        (e.groups[&Group::All].summary().unwrap().agents, e.repeated)
+    };
+    let (every, _) = count(Protocol::Samples);
+    let (once, repeated) = count(Protocol::Once);
+    assert_eq!(once, windows.len());
+    assert_eq!(once + repeated, every);
+    assert!(every > once, "agents appear in several samples of a window start");
+}

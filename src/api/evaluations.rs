@@ -5,8 +5,8 @@ use super::dto::{EvaluationJob, EvaluationRequest, JobState, PredictorName};
 use super::error::{ApiError, ApiResult, ErrorKind};
 use super::{AppState, ServedModel};
 use crate::baselines::{ConstantVelocity, Ekf};
-use crate::eval::evaluate_some;
 use crate::eval::report::{Report, predictor_report};
+use crate::eval::{Protocol, Scope, evaluate_some};
 use crate::model::predictor::ModelPredictor;
 use crate::predict::Predictor;
 use crate::sample::SplitName;
@@ -115,10 +115,16 @@ async fn start_evaluation(
     tokio::task::spawn_blocking(move || {
         let j = &worker_job;
         let p = predictor(j.request.predictor, &model, hide / 100.0);
-        let result = evaluate_some(&d.set, p.as_ref(), split, j.request.limit, None, &j.done)
-            .map(|e| Report::new(&d.set, &d.hash, split, e.samples, vec![predictor_report(&p.name(), &e)]))
-            .map_err(|e| e.to_string())
-            .and_then(|r| serde_json::to_value(r).map_err(|e| e.to_string()));
+        let result = evaluate_some(
+            &d.set,
+            p.as_ref(),
+            Scope { split, limit: j.request.limit, protocol: Protocol::Samples },
+            None,
+            &j.done,
+        )
+        .map(|e| Report::new(&d.set, &d.hash, split, e.samples, vec![predictor_report(&p.name(), &e)]))
+        .map_err(|e| e.to_string())
+        .and_then(|r| serde_json::to_value(r).map_err(|e| e.to_string()));
         *j.outcome.lock().unwrap_or_else(|p| p.into_inner()) = Some(result);
     });
     Ok((StatusCode::ACCEPTED, Json(view(id, &job))))

@@ -4,6 +4,7 @@
 //! noisy.
 
 use super::data::load_samples;
+use super::source::Source;
 use candle_core::{DType, Device};
 use candle_nn::{VarBuilder, VarMap};
 use parkdiffusion::model::batch::Batch;
@@ -45,8 +46,8 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
-pub fn run(model: Option<PathBuf>, samples: Option<PathBuf>, json: Option<PathBuf>) -> Result<()> {
-    let (set, _) = load_samples(None, samples)?;
+pub fn run(model: Option<PathBuf>, source: &Source, samples: Option<PathBuf>, json: Option<PathBuf>) -> Result<()> {
+    let (set, _) = load_samples(source, samples)?;
     let varmap = VarMap::new();
     let (m, name, parameters, training) = match &model {
         Some(dir) => {

@@ -1,6 +1,7 @@
-//! The embedded default data set: the simulated Dragon Lake recordings in `data/dlp-sim`, made on
-//! first use, and its sample cache beside them.
+//! Loading samples: the embedded default data set (the simulated Dragon Lake recordings in
+//! `data/dlp-sim`, made on first use, with its sample cache beside them) or any [`Source`].
 
+use super::source::{Format, Source};
 use parkdiffusion::sample::{SampleConfig, SampleSet, Split, SplitName, read_cache_split, write_cache};
 use parkdiffusion::sim::{SimConfig, simulate as run_simulation};
 use parkdiffusion::{Error, Result};
@@ -31,40 +32,22 @@ pub fn simulate(out: &Path, recordings: usize, minutes: Option<f64>, seed: u64) 
     Ok(())
 }
 
-/// Reads the recordings of a DLP directory (in parallel, with a progress bar).
-pub fn read_recordings(dir: &Path) -> Result<Vec<parkdiffusion::scene::Recording>> {
-    use rayon::prelude::*;
-    let names = parkdiffusion::formats::dlp::recording_names(dir)?;
-    if names.is_empty() {
-        return Err(Error::format(dir, "directory", "no DLP recording found (no file named *_scene.json)"));
-    }
-    let bar = parkdiffusion::eval::progress(names.len() as u64, "reading");
-    let recs = names
-        .par_iter()
-        .map(|n| {
-            let r = parkdiffusion::formats::dlp::read_recording(dir, n).map(|(rec, _)| rec);
-            bar.inc(1);
-            r
-        })
-        .collect::<Result<Vec<_>>>();
-    bar.finish_and_clear();
-    recs
-}
-
-/// The sample set to evaluate: a given cache, the cache inside a data directory, or one built
-/// from it (and cached there). Without either, the built-in simulated set, made if missing.
-pub fn load_samples(data: Option<PathBuf>, samples: Option<PathBuf>) -> Result<(SampleSet, String)> {
-    load_split(data, samples, SplitName::All)
+/// The sample set to use: a given cache (`samples`), else one built from `source`. The built-in
+/// simulated set (made if missing) and any DLP directory read with the paper's settings keep a
+/// cache beside their recordings; other data is built in memory each time.
+pub fn load_samples(source: &Source, samples: Option<PathBuf>) -> Result<(SampleSet, String)> {
+    load_split(source, samples, SplitName::All)
 }
 
 /// [`load_samples`], keeping the samples of one split only.
-pub fn load_split(data: Option<PathBuf>, samples: Option<PathBuf>, keep: SplitName) -> Result<(SampleSet, String)> {
+pub fn load_split(source: &Source, samples: Option<PathBuf>, keep: SplitName) -> Result<(SampleSet, String)> {
     if let Some(file) = samples {
         return read_cache_split(&file, keep);
     }
-    let dir = match data {
-        Some(dir) => dir,
-        None => {
+    let cfg = source.sample_config()?;
+    let dir = match (&source.data, source.format) {
+        (Some(dir), _) => dir.clone(),
+        (None, Format::Dlp) => {
             let dir = PathBuf::from(DEFAULT_DATA);
             if !dir.join("DJI_0001_scene.json").exists() {
                 eprintln!("simulating the built-in Dragon Lake set into {} (first use) …", dir.display());
@@ -72,20 +55,26 @@ pub fn load_split(data: Option<PathBuf>, samples: Option<PathBuf>, keep: SplitNa
             }
             dir
         }
+        (None, f) => return Err(Error::Invalid(format!("--format {f:?} needs --data"))),
     };
-    let cache = dir.join(CACHE_NAME);
-    if cache.exists() {
-        let (set, hash) = read_cache_split(&cache, keep)?;
-        // A cache made with other settings (by `samples --config`) is not the default set.
-        if set.config == SampleConfig::default() {
+    let cache =
+        (source.format == Format::Dlp && cfg == SampleConfig::default() && source.val.is_empty()).then(|| dir.join(CACHE_NAME));
+    if let Some(cache) = cache.as_ref().filter(|c| c.exists()) {
+        let (set, hash) = read_cache_split(cache, keep)?;
+        // A cache made with other settings (by `samples --sample-config`) is not this set.
+        if set.config == cfg {
             eprintln!("read samples from {} (delete it to rebuild)", cache.display());
             return Ok((set, hash));
         }
     }
     eprintln!("building samples from {} …", dir.display());
-    let recordings = read_recordings(&dir)?;
+    let recordings: Vec<_> = source.read(&dir)?.into_iter().map(|r| r.recording).collect();
     let names: Vec<String> = recordings.iter().map(|r| r.name.clone()).collect();
-    let (set, _) = parkdiffusion::sample::build_set(&recordings, &SampleConfig::default(), Split::by_tenths(&names))?;
+    let (set, _) = parkdiffusion::sample::build_set(&recordings, &cfg, Split::choose(&names, &source.val)?)?;
+    let Some(cache) = cache else {
+        let hash = parkdiffusion::sample::content_hash_of(&set);
+        return Ok((set.keep(keep), hash));
+    };
     let hash = write_cache(&cache, &set)?;
     eprintln!("cached them in {}", cache.display());
     if keep == SplitName::All {

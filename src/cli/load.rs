@@ -113,7 +113,7 @@ fn rss_mb(pid: u32) -> Option<f64> {
 }
 
 pub fn run(model: PathBuf, agents: usize, seconds: f64, json_out: Option<PathBuf>) -> Result<()> {
-    let (set, _) = load_split(None, None, SplitName::Val)?;
+    let (set, _) = load_split(&Default::default(), None, SplitName::Val)?;
     let sample = set
         .samples
         .iter()

@@ -9,6 +9,7 @@ mod load;
 mod report;
 mod samples;
 mod serve;
+mod source;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -40,35 +41,32 @@ enum Command {
         #[arg(long, default_value_t = 2026)]
         seed: u64,
     },
-    /// Summarise what a reader finds in a data directory.
+    /// Summarise what a reader finds in a data directory (or table file).
     Inspect {
-        #[arg(long, value_enum, default_value_t = Format::Dlp)]
-        format: Format,
-        dir: PathBuf,
+        /// The data (or give it with --data).
+        dir: Option<PathBuf>,
+        #[command(flatten)]
+        source: source::Source,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
     },
     /// Build the paper's ego-centric samples and cache them in a binary file.
     Samples {
-        #[arg(long)]
-        data: PathBuf,
+        #[command(flatten)]
+        source: source::Source,
         #[arg(long)]
         out: PathBuf,
-        /// A JSON file with sample settings (history, future, dt, radius, limits, stride …).
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// Recordings for validation (comma-separated); default: every tenth by name.
-        #[arg(long, value_delimiter = ',')]
-        val: Vec<String>,
         /// Also write the figures as JSON.
         #[arg(long)]
         json: Option<PathBuf>,
     },
     /// Train ParkDiffusion (two stages) and write a checkpoint directory.
     Train {
-        /// A sample cache written by `samples`; default: the built-in simulated set.
-        #[arg(long)]
+        #[command(flatten)]
+        source: source::Source,
+        /// A sample cache written by `samples` (instead of --data).
+        #[arg(long, conflicts_with = "data")]
         samples: Option<PathBuf>,
         #[arg(long)]
         out: PathBuf,
@@ -84,7 +82,9 @@ enum Command {
         /// A trained model directory; default: the untrained default configuration.
         #[arg(long)]
         model: Option<PathBuf>,
-        #[arg(long)]
+        #[command(flatten)]
+        source: source::Source,
+        #[arg(long, conflicts_with = "data")]
         samples: Option<PathBuf>,
         #[arg(long)]
         json: Option<PathBuf>,
@@ -109,9 +109,8 @@ enum Command {
         addr: String,
         #[arg(long, default_value = "models/parkdiffusion-sim")]
         model: PathBuf,
-        /// A DLP directory; default: the built-in simulated set in data/dlp-sim, made on first start.
-        #[arg(long)]
-        data: Option<PathBuf>,
+        #[command(flatten)]
+        source: source::Source,
         /// The split whose scenes are browsed and scored (all of them take ~0.8 GB for the default set).
         #[arg(long, value_enum, default_value_t = parkdiffusion::sample::SplitName::Val)]
         split: parkdiffusion::sample::SplitName,
@@ -157,15 +156,16 @@ enum Command {
         /// Hide this percentage of each sample's polylines from the model (context masking).
         #[arg(long, default_value_t = 0.0)]
         hide_polylines: f64,
-        /// A DLP directory (samples are built from it, or read from its samples.bin).
-        /// Default: the built-in simulated set in data/dlp-sim, generated on first use.
-        #[arg(long)]
-        data: Option<PathBuf>,
+        #[command(flatten)]
+        source: source::Source,
         /// A sample cache written by `samples` (instead of --data).
         #[arg(long, conflicts_with = "data")]
         samples: Option<PathBuf>,
         #[arg(long, value_enum, default_value_t = parkdiffusion::sample::SplitName::Val)]
         split: parkdiffusion::sample::SplitName,
+        /// samples: every agent of every sample (the paper's); once: every agent once per window start.
+        #[arg(long, value_enum, default_value_t = parkdiffusion::eval::Protocol::Samples)]
+        protocol: parkdiffusion::eval::Protocol,
         #[arg(long)]
         json: Option<PathBuf>,
         /// One JSON line per scored agent (world frame) for other tools.
@@ -174,18 +174,13 @@ enum Command {
     },
 }
 
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-enum Format {
-    Dlp,
-}
-
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Simulate { out, recordings, minutes, seed } => data::simulate(&out, recordings, minutes, seed),
-        Command::Inspect { format: Format::Dlp, dir, json } => inspect::run(&dir, json),
-        Command::Samples { data, out, config, val, json } => samples::run(&data, &out, config.as_deref(), &val, json.as_deref()),
+        Command::Inspect { dir, source, json } => inspect::run(dir, &source, json),
+        Command::Samples { source, out, json } => samples::run(&source, &out, json.as_deref()),
         Command::Report { model, ablations, configs, samples } => report::run(&model, &ablations, &configs, samples),
-        Command::Serve { addr, model, data, split, body_limit, cors_origin, inference_agents, timeout_ms } => {
+        Command::Serve { addr, model, source, split, body_limit, cors_origin, inference_agents, timeout_ms } => {
             let config = parkdiffusion::api::ServerConfig {
                 body_limit,
                 cors_origins: cors_origin,
@@ -193,14 +188,15 @@ pub fn run(cli: Cli) -> Result<()> {
                 timeout: std::time::Duration::from_millis(timeout_ms),
                 ..Default::default()
             };
-            serve::serve(serve::ServeArgs { addr, model, data, split, config })
+            serve::serve(serve::ServeArgs { addr, model, source, split, config })
         }
         Command::Loadtest { model, agents, seconds, json } => load::run(model, agents, seconds, json),
         Command::Openapi { out } => serve::openapi(out.as_deref()),
-        Command::Bench { model, samples, json } => bench::run(model, samples, json),
-        Command::Train { samples, out, config, resume } => train::run(samples, &out, config.as_deref(), resume),
-        Command::Eval { predictor, model, hide_polylines, data, samples, split, json, dump } => {
-            eval::run(&predictor, model, hide_polylines, data, samples, split, json, dump)
+        Command::Bench { model, source, samples, json } => bench::run(model, &source, samples, json),
+        Command::Train { source, samples, out, config, resume } => train::run(&source, samples, &out, config.as_deref(), resume),
+        Command::Eval { predictor, model, hide_polylines, source, samples, split, protocol, json, dump } => {
+            let scope = parkdiffusion::eval::Scope { split, limit: None, protocol };
+            eval::run(&predictor, model, hide_polylines, &source, samples, scope, json, dump)
         }
     }
 }

@@ -23,7 +23,7 @@ fn train_command(t: &Trained, configs: &Path, samples_arg: &str) -> String {
 pub fn run(model: &Path, ablations: &[PathBuf], configs: &Path, samples: Option<PathBuf>) -> Result<()> {
     let main = trained(model)?;
     let ablations = ablations.iter().map(|d| trained(d)).collect::<Result<Vec<_>>>()?;
-    let (set, hash) = load_samples(None, samples.clone())?;
+    let (set, hash) = load_samples(&Default::default(), samples.clone())?;
     let samples_arg = samples.as_ref().map_or(String::new(), |s| format!(" --samples {}", s.display()));
     let mut reproduce: Vec<String> =
         std::iter::once(&main).chain(&ablations).map(|t| train_command(t, configs, &samples_arg)).collect();

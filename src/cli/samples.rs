@@ -1,10 +1,8 @@
 //! `parkdiffusion samples`: builds and caches the samples and prints the figures that calibrate
 //! the data against the real DLP set and the paper, beside their targets.
 
-use super::data::read_recordings;
-use parkdiffusion::sample::{
-    BUCKETS, SampleConfig, SampleSet, Split, SplitName, bucket_label, bucket_of, build_set, write_cache,
-};
+use super::source::Source;
+use parkdiffusion::sample::{BUCKETS, SampleSet, Split, SplitName, bucket_label, bucket_of, build_set, write_cache};
 use parkdiffusion::scene::Class;
 use parkdiffusion::{Error, Result};
 use serde::Serialize;
@@ -33,11 +31,12 @@ struct Figures {
     content_hash: String,
 }
 
-pub fn run(data: &Path, out: &Path, config: Option<&Path>, val: &[String], json: Option<&Path>) -> Result<()> {
-    let cfg: SampleConfig = config.map(parkdiffusion::error::read_json).transpose()?.unwrap_or_default();
-    let recordings = read_recordings(data)?;
+pub fn run(source: &Source, out: &Path, json: Option<&Path>) -> Result<()> {
+    let data = source.data.as_ref().ok_or_else(|| Error::Invalid("samples: give the data with --data".into()))?;
+    let cfg = source.sample_config()?;
+    let recordings: Vec<_> = source.read(data)?.into_iter().map(|r| r.recording).collect();
     let names: Vec<String> = recordings.iter().map(|r| r.name.clone()).collect();
-    let split = Split::choose(&names, val)?;
+    let split = Split::choose(&names, &source.val)?;
     let (set, left_out) = build_set(&recordings, &cfg, split)?;
     let hash = write_cache(out, &set)?;
     let frames: usize = recordings.iter().map(|r| r.frame_count()).sum();

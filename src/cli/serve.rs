@@ -3,6 +3,7 @@
 //! `parkdiffusion openapi`: the API's OpenAPI document.
 
 use super::data::{DEFAULT_DATA, load_split};
+use super::source::Source;
 use parkdiffusion::api::{AppState, Dataset, Loaded, ServedModel, ServerConfig};
 use parkdiffusion::sample::SplitName;
 use parkdiffusion::train::checkpoint::{load_model, parameter_count};
@@ -13,7 +14,7 @@ use std::sync::Arc;
 pub struct ServeArgs {
     pub addr: String,
     pub model: PathBuf,
-    pub data: Option<PathBuf>,
+    pub source: Source,
     /// The split whose scenes are served.
     pub split: SplitName,
     pub config: ServerConfig,
@@ -41,15 +42,16 @@ pub fn serve(args: ServeArgs) -> Result<()> {
         let addr = listener.local_addr().map_err(|e| Error::Invalid(format!("--addr: {e}")))?;
         let state = AppState::new(args.config);
         let loading = state.clone();
-        let (data, split) = (args.data.clone(), args.split);
+        let (source, split) = (args.source, args.split);
         // Alive at once, ready once the data is loaded (the first start simulates it).
         tokio::task::spawn_blocking(move || {
-            let name = data
+            let name = source
+                .data
                 .as_deref()
                 .unwrap_or(Path::new(DEFAULT_DATA))
                 .file_name()
                 .map_or("data".into(), |n| n.to_string_lossy().to_string());
-            match load_split(data, None, split) {
+            match load_split(&source, None, split) {
                 Ok((set, hash)) => {
                     loading.set_loaded(Loaded { model, datasets: vec![Arc::new(Dataset { name, set: Arc::new(set), hash })] });
                     tracing::info!("ready: model and dataset loaded");

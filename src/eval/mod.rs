@@ -12,7 +12,7 @@ use crate::scene::Class;
 use crate::{Error, Result};
 use metrics::{Accumulator, score};
 use serde::Serialize;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::io::Write;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -66,6 +66,8 @@ pub struct Evaluation {
     pub samples: usize,
     /// Agents whose future is not wholly known (not scored).
     pub unscored: usize,
+    /// Under [`Protocol::Once`], agents already scored in another sample of the same window.
+    pub repeated: usize,
 }
 
 impl Evaluation {
@@ -84,6 +86,7 @@ impl Evaluation {
         }
         self.samples += o.samples;
         self.unscored += o.unscored;
+        self.repeated += o.repeated;
         self
     }
 }
@@ -102,6 +105,32 @@ struct DumpLine<'a> {
     probabilities: &'a [f32],
 }
 
+/// Which agents of the chosen samples are scored.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Protocol {
+    /// Every agent of every sample (the paper's: an agent near several egos counts in each).
+    #[default]
+    Samples,
+    /// Every agent with a complete window exactly once per window start: in the sample centred
+    /// on it if there is one, else in the first sample that holds it.
+    Once,
+}
+
+/// What to score: a split, at most `limit` of its samples (in order), under `protocol`.
+#[derive(Clone, Copy, Debug)]
+pub struct Scope {
+    pub split: SplitName,
+    pub limit: Option<usize>,
+    pub protocol: Protocol,
+}
+
+impl Scope {
+    pub fn split(split: SplitName) -> Scope {
+        Scope { split, limit: None, protocol: Protocol::Samples }
+    }
+}
+
 /// Scores `predictor` on the samples of `split` (in parallel, with a progress bar); with `dump`,
 /// writes one JSON line per scored agent.
 pub fn evaluate(
@@ -110,27 +139,43 @@ pub fn evaluate(
     split: SplitName,
     dump: Option<&mut dyn Write>,
 ) -> Result<Evaluation> {
-    evaluate_some(set, predictor, split, None, dump, &AtomicUsize::new(0))
+    evaluate_some(set, predictor, Scope::split(split), dump, &AtomicUsize::new(0))
 }
 
-/// [`evaluate`] on at most the first `limit` samples of `split`, counting the samples done in
-/// `done` (for a job's progress).
+/// Under [`Protocol::Once`], the (sample, agent) pairs that are scored.
+fn once_per_window(chosen: &[(usize, &crate::sample::Sample)]) -> HashSet<(usize, usize)> {
+    let key = |s: &crate::sample::Sample, a: &crate::sample::AgentSample| (s.recording, s.frame, a.track);
+    let mut owner: HashMap<(u32, u32, u32), (usize, usize)> = HashMap::new();
+    for &(index, s) in chosen {
+        for (j, a) in s.agents.iter().enumerate().filter(|(_, a)| a.scored()) {
+            // Its own sample (j = 0: the centre) wins over any earlier one.
+            let slot = owner.entry(key(s, a)).or_insert((index, j));
+            if j == 0 && slot.1 != 0 {
+                *slot = (index, j);
+            }
+        }
+    }
+    owner.into_values().collect()
+}
+
+/// [`evaluate`] within `scope`, counting the samples done in `done` (for a job's progress).
 pub fn evaluate_some(
     set: &SampleSet,
     predictor: &dyn Predictor,
-    split: SplitName,
-    limit: Option<usize>,
+    scope: Scope,
     dump: Option<&mut dyn Write>,
     done: &AtomicUsize,
 ) -> Result<Evaluation> {
     use rayon::prelude::*;
+    let split = scope.split;
     let chosen: Vec<(usize, &crate::sample::Sample)> = set
         .samples
         .iter()
         .enumerate()
         .filter(|(_, s)| set.split.contains(split, &set.recordings[s.recording as usize].name))
-        .take(limit.unwrap_or(usize::MAX))
+        .take(scope.limit.unwrap_or(usize::MAX))
         .collect();
+    let once = (scope.protocol == Protocol::Once).then(|| once_per_window(&chosen));
     if chosen.is_empty() {
         return Err(Error::Invalid(format!(
             "the {split:?} split holds no samples (recordings: train {:?}, val {:?})",
@@ -147,10 +192,14 @@ pub fn evaluate_some(
             let bucket = bucket_of(sample.agents.len());
             *e.bucket_samples.entry(bucket).or_default() += 1;
             let mut lines = Vec::new();
-            for (agent, pred) in sample.agents.iter().zip(predictor.predict(set, sample)?) {
+            for (j, (agent, pred)) in sample.agents.iter().zip(predictor.predict(set, sample)?).enumerate() {
                 let Some(group) = Group::of(agent.agent_type.class()) else {
                     continue;
                 };
+                if once.as_ref().is_some_and(|o| !o.contains(&(index, j))) {
+                    e.repeated += agent.scored() as usize;
+                    continue;
+                }
                 let s = agent.scored().then(|| score(&pred.modes, &agent.future)).flatten();
                 let Some(s) = s else {
                     e.unscored += 1;

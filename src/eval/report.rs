@@ -34,6 +34,8 @@ pub struct PredictorReport {
     pub buckets: Vec<BucketRow>,
     /// Agents whose future leaves the recording: counted, not scored.
     pub unscored_agents: usize,
+    /// Under `--protocol once`, agents scored in another sample of the same window start.
+    pub repeated_agents: usize,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -77,7 +79,13 @@ pub fn predictor_report(name: &str, e: &Evaluation) -> PredictorReport {
             }
         })
         .collect();
-    PredictorReport { predictor: name.to_string(), groups: summaries(&e.groups), buckets, unscored_agents: e.unscored }
+    PredictorReport {
+        predictor: name.to_string(),
+        groups: summaries(&e.groups),
+        buckets,
+        unscored_agents: e.unscored,
+        repeated_agents: e.repeated,
+    }
 }
 
 fn groups_shown(report: &Report) -> Vec<Group> {
@@ -137,6 +145,9 @@ pub fn markdown(report: &Report) -> String {
             out += &format!("| {} | {:.1} |{}\n", b.agents, b.share, cells(&b.groups, &shown, false));
         }
         out += &format!("\n{} agents whose future leaves the recording were not scored.\n", p.unscored_agents);
+        if p.repeated_agents > 0 {
+            out += &format!("{} agents already scored at the same window start were not scored again.\n", p.repeated_agents);
+        }
     }
     out += &format!("\nConventions: {CONVENTIONS}.\n");
     out

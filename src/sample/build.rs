@@ -1,5 +1,6 @@
-//! Cutting a recording into samples: every ego vehicle, every current time on the stride grid with
-//! a full history and future, every agent within the radius at that time.
+//! Cutting a recording into samples: every ego (a moving vehicle, or any agent: [`super::Centre`]),
+//! every current time on the stride grid with a full history and future, every agent within the
+//! radius at that time.
 
 use super::features::{agent_features, state_in_ego};
 use super::polylines::{nearest, pieces};
@@ -56,7 +57,7 @@ pub fn build_recording(rec: &Recording, index: u32, cfg: &SampleConfig) -> Resul
     let (mut samples, mut stats) = (Vec::new(), BuildStats::default());
     let (past, ahead) = ((cfg.history - 1) * step, cfg.future * step);
     let grid = cfg.stride * step;
-    for (ego_index, ego_track) in rec.tracks.iter().enumerate().filter(|(_, t)| t.agent_type.class() == Class::Vehicle) {
+    for (ego_index, ego_track) in rec.tracks.iter().enumerate().filter(|(_, t)| cfg.centre.takes(t.agent_type.class())) {
         let first = ego_track.first_frame + past;
         let mut t0 = first.div_ceil(grid) * grid;
         while t0 + ahead <= ego_track.last_frame() {

@@ -66,6 +66,11 @@ fn bits(valid: &[bool]) -> u64 {
     valid.iter().enumerate().fold(0, |acc, (i, v)| acc | ((*v as u64) << i))
 }
 
+/// The content hash `set` would have as a cache file.
+pub fn content_hash_of(set: &SampleSet) -> String {
+    encode(set).1
+}
+
 /// Writes `set` to `path`; returns the content hash.
 pub fn write_cache(path: &Path, set: &SampleSet) -> Result<String> {
     if set.config.history > 64 || set.config.future > 64 {

@@ -1,7 +1,7 @@
 //! The paper's ego-centric samples (Sec. III-B): for each ego vehicle and current time with a
 //! full history, every vehicle, pedestrian and cyclist within the radius in the ego frame, with
 //! the 12-dimensional state per history step, the future to predict, and the nearest soft and
-//! hard map polylines. Built from [`crate::scene::Recording`]s, split by recording, cached in a
+//! hard map polylines (or, for data without an ego, centred on every agent: [`Centre`]). Built from [`crate::scene::Recording`]s, split by recording, cached in a
 //! compact binary file so that training never re-parses JSON.
 
 mod build;
@@ -13,7 +13,7 @@ mod polylines;
 mod split;
 
 pub use build::{BuildStats, build_recording, build_set, scene_sample};
-pub use cache::{read_cache, read_cache_split, write_cache};
+pub use cache::{content_hash_of, read_cache, read_cache_split, write_cache};
 pub use features::{FEATURES, agent_features};
 pub use frame::EgoFrame;
 pub use padded::Padded;
@@ -48,6 +48,37 @@ pub struct SampleConfig {
     /// An ego that moves less than this over history and future (metres) gives no sample: parked
     /// egos would make the task trivial.
     pub min_ego_travel: f64,
+    /// Whose frame samples are centred on. Left out of the stored JSON when it is the paper's
+    /// choice, so that caches made before it existed keep their content hash.
+    #[serde(skip_serializing_if = "Centre::is_vehicles")]
+    pub centre: Centre,
+}
+
+/// The agents that samples are centred on (each such agent is a sample's ego, `agents[0]`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Centre {
+    /// Every moving vehicle (the paper's ego vehicles, Sec. III-B).
+    #[default]
+    Vehicles,
+    /// Every vehicle, pedestrian and cyclist with a complete window: for data without an ego,
+    /// such as pedestrian-only tables.
+    Agents,
+}
+
+impl Centre {
+    fn is_vehicles(&self) -> bool {
+        *self == Centre::Vehicles
+    }
+
+    /// Whether an agent of `class` centres samples.
+    pub fn takes(self, class: crate::scene::Class) -> bool {
+        use crate::scene::Class;
+        match self {
+            Centre::Vehicles => class == Class::Vehicle,
+            Centre::Agents => class != Class::Other,
+        }
+    }
 }
 
 impl Default for SampleConfig {
@@ -64,6 +95,7 @@ impl Default for SampleConfig {
             piece_length: 6.0,
             stride: 1,
             min_ego_travel: 1.0,
+            centre: Centre::Vehicles,
         }
     }
 }
@@ -141,6 +173,13 @@ impl SampleSet {
         let ids = if constraint == Constraint::Soft { &sample.soft } else { &sample.hard };
         let pieces = &self.recordings[sample.recording as usize].pieces;
         ids.iter().map(|&i| pieces[i as usize].points.iter().map(|&p| sample.ego.to_ego(p).map(|v| v as f32)).collect()).collect()
+    }
+
+    /// The set with the samples of one split only.
+    pub fn keep(mut self, which: SplitName) -> SampleSet {
+        let (split, recordings) = (&self.split, &self.recordings);
+        self.samples.retain(|s| split.contains(which, &recordings[s.recording as usize].name));
+        self
     }
 
     /// The samples of one split.
