@@ -1,5 +1,6 @@
-// The ParkDiffusion demo: browses the served dataset, draws a scene and the model's predictions
-// on a canvas with the paper's Fig. 3 colours, and shows the shipped report. No build step.
+// The ParkDiffusion demo: browses the served datasets, draws a scene and the predictions of the
+// dataset's model on a canvas with the paper's Fig. 3 colours, and shows that model's report.
+// `?dataset=NAME` opens a dataset directly. No build step.
 const API = "api/v1";
 const $ = (id) => document.getElementById(id);
 const canvas = $("canvas");
@@ -7,7 +8,7 @@ const ctx = canvas.getContext("2d");
 const COLORS = { ego: "#000", other: "#9a9a9a", past: "#1f5fd6", truth: "#d62828", pred: "26,158,63", soft: "#c8c8c8", hard: "#555" };
 
 const state = {
-  dataset: null, recording: null, scenes: [], egoScenes: [], index: 0,
+  datasets: [], dataset: null, recording: null, scenes: [], egoScenes: [], index: 0,
   scene: null, prediction: null, map: null, selected: null, modes: "all", mask: 0,
   view: { cx: 0, cy: 0, scale: 12 }, playing: null, drawnAt: null, request: 0,
 };
@@ -70,7 +71,11 @@ function footprint(agent, pose, color) {
   const s = state.view.scale * (window.devicePixelRatio || 1);
   ctx.save(); ctx.translate(x, y); ctx.rotate(-pose.heading); ctx.fillStyle = color;
   if (agent.class === "pedestrian") { ctx.beginPath(); ctx.arc(0, 0, Math.max(2, 0.35 * s), 0, 2 * Math.PI); ctx.fill(); }
-  else { const [l, w] = agent.size; ctx.fillRect(-l * s / 2, -w * s / 2, l * s, w * s); }
+  else {
+    // inD gives cyclists no size: draw them as a bicycle would be.
+    const [l, w] = agent.size[0] > 0 ? agent.size : [1.8, 0.6];
+    ctx.fillRect(-l * s / 2, -w * s / 2, l * s, w * s);
+  }
   ctx.restore();
 }
 function shownModes(modes) {
@@ -101,7 +106,10 @@ function draw() {
     const a = sc.agents[state.selected], [x, y] = toPx([current(a).x, current(a).y]);
     ctx.beginPath(); ctx.arc(x, y, 14, 0, 2 * Math.PI); ctx.strokeStyle = "#f5a623"; ctx.lineWidth = 3; ctx.stroke();
   }
-  Object.assign(document.body.dataset, { scene: sc.id, agentsDrawn: sc.agents.length, predictionsDrawn: predictions });
+  Object.assign(document.body.dataset, {
+    dataset: state.dataset, scene: sc.id, agentsDrawn: sc.agents.length, predictionsDrawn: predictions,
+    polylinesDrawn: map.soft_polylines.length + map.hard_polylines.length,
+  });
   if (state.prediction && state.drawnAt === null) {
     state.drawnAt = performance.now();
     document.body.dataset.firstDrawMs = state.drawnAt.toFixed(0);
@@ -178,6 +186,17 @@ function chooseEgo() {
   state.selected = null;
   return loadScene().catch(fail);
 }
+async function loadDataset(name) {
+  const d = state.datasets.find((x) => x.name === name);
+  state.dataset = name;
+  $("dataset").value = name;
+  const recs = d.recordings.filter((r) => r.samples > 0);
+  if (!recs.length) throw new Error(`dataset ${name} has no scenes`);
+  const val = recs.filter((r) => r.split === "val");
+  $("recording").innerHTML = recs.map((r) => `<option value="${r.name}">${r.name} (${r.split}, ${r.samples} scenes)</option>`).join("");
+  $("recording").value = (val[0] || recs[0]).name;
+  await loadRecording();
+}
 async function loadRecording() {
   state.recording = $("recording").value;
   state.map = await api(`datasets/${state.dataset}/recordings/${state.recording}/map`);
@@ -207,7 +226,9 @@ function chart(bars) {
   });
 }
 async function showMetrics() {
-  const [model] = await api("models");
+  const served = state.datasets.find((d) => d.name === state.dataset);
+  const models = await api("models");
+  const model = models.find((m) => served && m.name === served.model) || models[0];
   const r = model.report;
   if (!r) { $("metrics-tables").textContent = "This model has no report."; return; }
   const preds = r.table_1.predictors.map((p) => [p.predictor, p.groups]);
@@ -239,6 +260,7 @@ function wire() {
   $("scrub").oninput = (e) => { state.index = Number(e.target.value); loadScene().catch(fail); };
   $("ego").onchange = chooseEgo;
   $("recording").onchange = () => loadRecording().catch(fail);
+  $("dataset").onchange = () => loadDataset($("dataset").value).catch(fail);
   $("min-agents").onchange = () => loadScenes().catch(fail);
   $("class").onchange = () => loadScenes().catch(fail);
   document.querySelectorAll("input[name=modes]").forEach((r) => { r.onchange = () => { state.modes = r.value; select(state.selected); }; });
@@ -290,14 +312,10 @@ async function main() {
   try {
     const ready = await fetch(`${API}/ready`).then((r) => r.json());
     if (!ready.ready) { status("the server is still loading its model and data; reload in a moment", "loading"); setTimeout(main, 3000); return; }
-    const datasets = await api("datasets");
-    $("dataset").innerHTML = datasets.map((d) => `<option>${d.name}</option>`).join("");
-    state.dataset = datasets[0].name;
-    const recs = datasets[0].recordings.filter((r) => r.samples > 0);
-    const val = recs.filter((r) => r.split === "val");
-    $("recording").innerHTML = recs.map((r) => `<option value="${r.name}">${r.name} (${r.split}, ${r.samples} scenes)</option>`).join("");
-    $("recording").value = (val[0] || recs[0]).name;
-    await loadRecording();
+    state.datasets = await api("datasets");
+    $("dataset").innerHTML = state.datasets.map((d) => `<option>${d.name}</option>`).join("");
+    const asked = new URLSearchParams(location.search).get("dataset");
+    await loadDataset(state.datasets.some((d) => d.name === asked) ? asked : state.datasets[0].name);
     if (location.hash === "#selftest") await selftest();
   } catch (e) { fail(e); }
 }

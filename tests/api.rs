@@ -41,14 +41,23 @@ fn loaded() -> &'static (Arc<ServedModel>, Arc<Dataset>) {
         let (model, checkpoint) = load_model(&dir).unwrap();
         let parameters = parameter_count(&dir).unwrap();
         let served = ServedModel { name: "tiny".into(), model, checkpoint, parameters, report: Some(json!({"table_1": {}})) };
-        (Arc::new(served), Arc::new(Dataset { name: "sim".into(), set: Arc::new(set), hash: "hash".into() }))
+        (
+            Arc::new(served),
+            Arc::new(Dataset {
+                name: "sim".into(),
+                format: "dlp".into(),
+                model: "tiny".into(),
+                set: Arc::new(set),
+                hash: "hash".into(),
+            }),
+        )
     })
 }
 
 fn ready_state(config: ServerConfig) -> AppState {
     let state = AppState::new(config);
     let (m, d) = loaded();
-    state.set_loaded(Loaded { model: m.clone(), datasets: vec![d.clone()] });
+    state.set_loaded(Loaded { models: vec![m.clone()], datasets: vec![d.clone()] });
     state
 }
 
@@ -95,7 +104,7 @@ async fn health_and_readiness() {
     expect_error(&state, "GET", "/api/v1/datasets", None, StatusCode::SERVICE_UNAVAILABLE, "not_ready", "loading").await;
     let state = ready_state(ServerConfig::default());
     let (s, v) = json_of(&state, "GET", "/api/v1/ready", None).await;
-    assert_eq!((s, v["model"].clone()), (StatusCode::OK, json!("tiny")));
+    assert_eq!((s, v["models"].clone()), (StatusCode::OK, json!(["tiny"])));
 }
 
 #[tokio::test]
@@ -397,4 +406,50 @@ fn the_committed_openapi_document_matches_the_code() {
             }
         }
     }
+}
+
+#[tokio::test]
+async fn several_models_and_datasets_are_served_side_by_side() {
+    let (m, d) = loaded();
+    let dir = std::env::temp_dir().join(format!("pd-api-{}", std::process::id()));
+    let (model, checkpoint) = load_model(&dir).unwrap();
+    let other = Arc::new(ServedModel { name: "other".into(), model, checkpoint, parameters: m.parameters, report: None });
+    let second = Arc::new(Dataset {
+        name: "sim2".into(),
+        model: "other".into(),
+        format: "ind".into(),
+        set: d.set.clone(),
+        hash: "h2".into(),
+    });
+    let state = AppState::new(ServerConfig::default());
+    state.set_loaded(Loaded { models: vec![m.clone(), other], datasets: vec![d.clone(), second] });
+
+    let (_, v) = json_of(&state, "GET", "/api/v1/ready", None).await;
+    assert_eq!(v["models"], json!(["tiny", "other"]));
+    let (_, v) = json_of(&state, "GET", "/api/v1/models", None).await;
+    assert_eq!(v.as_array().unwrap().len(), 2);
+    let (_, v) = json_of(&state, "GET", "/api/v1/datasets", None).await;
+    assert_eq!((v[1]["model"].clone(), v[1]["format"].clone()), (json!("other"), json!("ind")));
+    // A stored scene is predicted by its dataset's model; a posted one by the named model.
+    for (uri, body, model) in [
+        ("/api/v1/datasets/sim/scenes/0/predict", "{}".to_string(), "tiny"),
+        ("/api/v1/datasets/sim2/scenes/0/predict", "{}".to_string(), "other"),
+        ("/api/v1/predict", posted(0.0, 0.0).to_string(), "tiny"),
+        (
+            "/api/v1/predict",
+            {
+                let mut p = posted(0.0, 0.0);
+                p["model"] = json!("other");
+                p.to_string()
+            },
+            "other",
+        ),
+    ] {
+        let (s, v) = json_of(&state, "POST", uri, Some(&body)).await;
+        assert_eq!((s, v["model"].as_str().unwrap()), (StatusCode::OK, model), "{uri}");
+    }
+    let mut p = posted(0.0, 0.0);
+    p["model"] = json!("nope");
+    expect_error(&state, "POST", "/api/v1/predict", Some(&p.to_string()), StatusCode::NOT_FOUND, "not_found", "nope").await;
+    expect_error(&state, "GET", "/api/v1/models/other/report", None, StatusCode::NOT_FOUND, "not_found", "report").await;
 }

@@ -35,7 +35,8 @@ pub fn info(d: &Dataset) -> DatasetInfo {
     let c = &d.set.config;
     DatasetInfo {
         name: d.name.clone(),
-        format: "dlp".into(),
+        format: d.format.clone(),
+        model: d.model.clone(),
         content_hash: d.hash.clone(),
         samples: d.set.samples.len(),
         history: c.history,

@@ -23,10 +23,10 @@ pub struct Health {
 }
 
 #[derive(Serialize, ToSchema)]
-#[schema(example = json!({"ready": true, "model": "parkdiffusion-sim", "datasets": ["dlp-sim"]}))]
+#[schema(example = json!({"ready": true, "models": ["parkdiffusion-sim"], "datasets": ["dlp-sim"]}))]
 pub struct Readiness {
     pub ready: bool,
-    pub model: Option<String>,
+    pub models: Vec<String>,
     pub datasets: Vec<String>,
 }
 
@@ -57,11 +57,13 @@ pub struct RecordingInfo {
 }
 
 #[derive(Serialize, ToSchema)]
-#[schema(example = json!({"name": "dlp-sim", "format": "dlp", "content_hash": "9b59b7c0b7bfbf1f", "samples": 91768,
+#[schema(example = json!({"name": "dlp-sim", "format": "dlp", "model": "parkdiffusion-sim", "content_hash": "9b59b7c0b7bfbf1f", "samples": 91768,
     "history": 10, "future": 10, "dt": 0.4, "radius": 20.0, "recordings": [{"name": "DJI_0001", "split": "train", "samples": 3012}]}))]
 pub struct DatasetInfo {
     pub name: String,
     pub format: String,
+    /// The model that predicts its scenes.
+    pub model: String,
     pub content_hash: String,
     pub samples: usize,
     /// T_p and T_f, steps of `dt` seconds.
@@ -244,6 +246,8 @@ pub struct PostedScene {
     pub agents: Vec<PostedAgent>,
     /// Index of the agent whose frame the model works in (default 0); it needs all T_p states.
     pub ego: Option<usize>,
+    /// The model to predict with, as `/models` names it (default: the first).
+    pub model: Option<String>,
     #[serde(default)]
     pub polylines: Vec<PostedPolyline>,
     #[serde(default)]

@@ -86,7 +86,7 @@ async fn start_evaluation(
 ) -> ApiResult<(StatusCode, Json<EvaluationJob>)> {
     let Json(request) = body?;
     let d = state.dataset(&request.dataset)?;
-    let model = state.loaded()?.model.clone();
+    let model = state.model(Some(&d.model))?;
     let split = match request.split.as_deref().unwrap_or("val") {
         "train" => SplitName::Train,
         "val" => SplitName::Val,

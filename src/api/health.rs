@@ -29,10 +29,10 @@ async fn ready(State(state): State<AppState>) -> (StatusCode, Json<Readiness>) {
             StatusCode::OK,
             Json(Readiness {
                 ready: true,
-                model: Some(l.model.name.clone()),
+                models: l.models.iter().map(|m| m.name.clone()).collect(),
                 datasets: l.datasets.iter().map(|d| d.name.clone()).collect(),
             }),
         ),
-        Err(_) => (StatusCode::SERVICE_UNAVAILABLE, Json(Readiness { ready: false, model: None, datasets: Vec::new() })),
+        Err(_) => (StatusCode::SERVICE_UNAVAILABLE, Json(Readiness { ready: false, models: Vec::new(), datasets: Vec::new() })),
     }
 }

@@ -63,7 +63,7 @@ impl Default for ServerConfig {
     }
 }
 
-/// The model a server predicts with.
+/// A model a server predicts with.
 pub struct ServedModel {
     pub name: String,
     pub model: ParkDiffusion,
@@ -73,15 +73,20 @@ pub struct ServedModel {
     pub report: Option<serde_json::Value>,
 }
 
+/// A dataset a server browses, and the model that serves it.
 pub struct Dataset {
     pub name: String,
+    /// The format it was read from (`dlp`, `ind`, `table`).
+    pub format: String,
+    /// The name of the served model that predicts its scenes.
+    pub model: String,
     pub set: Arc<SampleSet>,
     pub hash: String,
 }
 
-/// What a ready server holds.
+/// What a ready server holds: the models (the first is the default) and the datasets.
 pub struct Loaded {
-    pub model: Arc<ServedModel>,
+    pub models: Vec<Arc<ServedModel>>,
     pub datasets: Vec<Arc<Dataset>>,
 }
 
@@ -116,6 +121,19 @@ impl AppState {
 
     pub fn loaded(&self) -> ApiResult<&Loaded> {
         self.0.loaded.get().ok_or_else(|| ApiError::new(ErrorKind::NotReady, "the model and data are still loading"))
+    }
+
+    /// A served model by name; `None` for the default (the first).
+    pub fn model(&self, name: Option<&str>) -> ApiResult<Arc<ServedModel>> {
+        let models = &self.loaded()?.models;
+        let found = match name {
+            None => models.first(),
+            Some(n) => models.iter().find(|m| m.name == n),
+        };
+        found.cloned().ok_or_else(|| {
+            let known: Vec<&str> = models.iter().map(|m| m.name.as_str()).collect();
+            ApiError::not_found(format!("model `{}` (served: {})", name.unwrap_or("-"), known.join(", ")))
+        })
     }
 
     pub fn dataset(&self, name: &str) -> ApiResult<Arc<Dataset>> {

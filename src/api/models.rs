@@ -1,9 +1,9 @@
-//! The served model: configuration, components, parameter count, provenance and the shipped
+//! The served models: configuration, components, parameter count, provenance and the shipped
 //! training report.
 
-use super::AppState;
 use super::dto::ModelInfo;
 use super::error::{ApiError, ApiResult};
+use super::{AppState, ServedModel};
 use axum::Json;
 use axum::extract::{Path, State};
 use utoipa_axum::router::OpenApiRouter;
@@ -13,8 +13,7 @@ pub fn routes() -> OpenApiRouter<AppState> {
     OpenApiRouter::new().routes(routes!(list_models)).routes(routes!(model_report))
 }
 
-fn info(state: &AppState) -> ApiResult<ModelInfo> {
-    let m = &state.loaded()?.model;
+fn info(m: &ServedModel) -> ApiResult<ModelInfo> {
     let value = |v: serde_json::Result<serde_json::Value>| v.map_err(ApiError::internal);
     Ok(ModelInfo {
         name: m.name.clone(),
@@ -26,13 +25,13 @@ fn info(state: &AppState) -> ApiResult<ModelInfo> {
     })
 }
 
-/// The models this server predicts with (one today).
+/// The models this server predicts with; the first is the default for posted scenes.
 #[utoipa::path(get, path = "/models", tag = "models", responses(
     (status = 200, description = "The served models", body = Vec<ModelInfo>),
     (status = 503, description = "Still loading", body = ApiError),
 ))]
 async fn list_models(State(state): State<AppState>) -> ApiResult<Json<Vec<ModelInfo>>> {
-    Ok(Json(vec![info(&state)?]))
+    state.loaded()?.models.iter().map(|m| info(m)).collect::<ApiResult<Vec<_>>>().map(Json)
 }
 
 /// The shipped evaluation report of a model (Tables I, III, IV and V).
@@ -44,9 +43,6 @@ async fn list_models(State(state): State<AppState>) -> ApiResult<Json<Vec<ModelI
         (status = 503, description = "Still loading", body = ApiError),
     ))]
 async fn model_report(State(state): State<AppState>, Path(model): Path<String>) -> ApiResult<Json<serde_json::Value>> {
-    let m = &state.loaded()?.model;
-    if m.name != model {
-        return Err(ApiError::not_found(format!("model `{model}` (served: {})", m.name)));
-    }
+    let m = state.model(Some(&model))?;
     m.report.clone().map(Json).ok_or_else(|| ApiError::not_found(format!("model `{model}` has no report.json")))
 }

@@ -118,7 +118,7 @@ async fn predict_scene(
 ) -> ApiResult<Json<Prediction>> {
     let (Path((dataset, id)), Json(options)) = (path?, body?);
     let d = state.dataset(&dataset)?;
-    let model = state.loaded()?.model.clone();
+    let model = state.model(Some(&d.model))?;
     let s = settings(&model, &options, "body")?;
     let sample = sample_of(&d, id)?.clone();
     let ids = sample.agents.iter().map(|a| a.track.to_string()).collect();
@@ -257,7 +257,7 @@ async fn predict_posted(
     body: Result<Json<PostedScene>, JsonRejection>,
 ) -> ApiResult<Json<Prediction>> {
     let Json(scene) = body?;
-    let model = state.loaded()?.model.clone();
+    let model = state.model(scene.model.as_deref())?;
     let s = settings(&model, &scene.options, "options")?;
     let cfg = &model.model.config.sample;
     let (recording, ids) = recording_of(&scene, cfg.history, cfg.dt)?;

@@ -44,7 +44,11 @@ pub fn load_split(source: &Source, samples: Option<PathBuf>, keep: SplitName) ->
     if let Some(file) = samples {
         return read_cache_split(&file, keep);
     }
-    let cfg = source.sample_config()?;
+    load_with(source, source.sample_config()?, keep)
+}
+
+/// The samples of `source` built with `cfg` (a served model's settings), one split kept.
+pub fn load_with(source: &Source, cfg: SampleConfig, keep: SplitName) -> Result<(SampleSet, String)> {
     let dir = match (&source.data, source.format) {
         (Some(dir), _) => dir.clone(),
         (None, Format::Dlp) => {

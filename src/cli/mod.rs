@@ -111,6 +111,10 @@ enum Command {
         model: PathBuf,
         #[command(flatten)]
         source: source::Source,
+        /// A JSON file naming several models and datasets to serve at once (instead of --model
+        /// and the data flags): {"models": [{"name", "dir"}], "datasets": [{"name", "model", "source": {…}}]}.
+        #[arg(long)]
+        datasets: Option<PathBuf>,
         /// The split whose scenes are browsed and scored (all of them take ~0.8 GB for the default set).
         #[arg(long, value_enum, default_value_t = parkdiffusion::sample::SplitName::Val)]
         split: parkdiffusion::sample::SplitName,
@@ -180,7 +184,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Inspect { dir, source, json } => inspect::run(dir, &source, json),
         Command::Samples { source, out, json } => samples::run(&source, &out, json.as_deref()),
         Command::Report { model, ablations, configs, samples } => report::run(&model, &ablations, &configs, samples),
-        Command::Serve { addr, model, source, split, body_limit, cors_origin, inference_agents, timeout_ms } => {
+        Command::Serve { addr, model, source, datasets, split, body_limit, cors_origin, inference_agents, timeout_ms } => {
             let config = parkdiffusion::api::ServerConfig {
                 body_limit,
                 cors_origins: cors_origin,
@@ -188,7 +192,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 timeout: std::time::Duration::from_millis(timeout_ms),
                 ..Default::default()
             };
-            serve::serve(serve::ServeArgs { addr, model, source, split, config })
+            serve::serve(serve::ServeArgs { addr, model, source, datasets, split, config })
         }
         Command::Loadtest { model, agents, seconds, json } => load::run(model, agents, seconds, json),
         Command::Openapi { out } => serve::openapi(out.as_deref()),

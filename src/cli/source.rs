@@ -8,7 +8,8 @@ use parkdiffusion::scene::{AgentType, Recording};
 use parkdiffusion::{Error, Result};
 use std::path::{Path, PathBuf};
 
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Format {
     /// Dragon Lake Parking JSON (FORMATS.md §1).
     #[default]
@@ -19,7 +20,19 @@ pub enum Format {
     Table,
 }
 
-#[derive(clap::Args, Clone, Debug, Default)]
+impl Format {
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Dlp => "dlp",
+            Format::Ind => "ind",
+            Format::Table => "table",
+        }
+    }
+}
+
+/// The flags, and the same fields in JSON (`serve --datasets`).
+#[derive(clap::Args, Clone, Debug, Default, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct Source {
     /// The data: a DLP or inD directory, or a table file or directory of tables. Default: the
     /// built-in simulated DLP set in data/dlp-sim, made on first use.

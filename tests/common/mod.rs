@@ -1,5 +1,10 @@
 //! A real server process for the end-to-end tests: the built binary, on a free port, with the
-//! shipped model and a small simulated DLP directory; killed when dropped.
+//! shipped model and a small simulated DLP directory; killed when dropped. [`ind`] writes small
+//! inD files.
+// Each test binary that includes `common` uses only some of it.
+#![allow(dead_code)]
+
+pub mod ind;
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
