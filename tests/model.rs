@@ -177,8 +177,8 @@ fn max_vehicle_acceleration(b: &Batch, out: &Output, dt: f64) -> f64 {
     let (bs, a, k, t, _) = out.trajectories.dims5().unwrap();
     let y: Vec<f32> = out.trajectories.flatten_all().unwrap().to_vec1().unwrap();
     let last = b.features.narrow(2, b.features.dim(2).unwrap() - 1, 1).unwrap().squeeze(2).unwrap();
-    let (last, types, real): (Vec<Vec<Vec<f32>>>, Vec<Vec<u32>>, Vec<Vec<f32>>) =
-        (last.to_vec3().unwrap(), b.types.to_vec2().unwrap(), b.agent_mask.to_vec2().unwrap());
+    let last: Vec<Vec<Vec<f32>>> = last.to_vec3().unwrap();
+    let (types, real): (Vec<Vec<u32>>, Vec<Vec<f32>>) = (b.types.to_vec2().unwrap(), b.agent_mask.to_vec2().unwrap());
     let mut worst = 0f64;
     for (i, j) in (0..bs).flat_map(|i| (0..a).map(move |j| (i, j))) {
         if real[i][j] == 0.0 || AgentType::ALL[types[i][j] as usize].class() == Class::Pedestrian {

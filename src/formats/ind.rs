@@ -114,8 +114,18 @@ pub struct IndReport {
     pub map: MapReport,
 }
 
-/// The tracks of `XX_tracksMeta.csv`: type, size [length, width] and frames per track id.
-fn read_tracks_meta(dir: &Path, id: &str) -> Result<BTreeMap<u32, (AgentType, [f64; 2], [u32; 2], usize)>> {
+/// One row of `XX_tracksMeta.csv`.
+struct TrackMeta {
+    agent_type: AgentType,
+    /// [length, width], metres.
+    size: [f64; 2],
+    first: u32,
+    last: u32,
+    count: usize,
+}
+
+/// The tracks of `XX_tracksMeta.csv` by track id.
+fn read_tracks_meta(dir: &Path, id: &str) -> Result<BTreeMap<u32, TrackMeta>> {
     let csv = Csv::read(&file_of(dir, id, "tracksMeta"))?;
     let [track, first, last, count, width, length, class] =
         ["trackId", "initialFrame", "finalFrame", "numFrames", "width", "length", "class"].map(|c| csv.column(c));
@@ -128,7 +138,13 @@ fn read_tracks_meta(dir: &Path, id: &str) -> Result<BTreeMap<u32, (AgentType, [f
             row.err(format!("column `class`: unknown class `{name}` (inD has car, truck_bus, pedestrian, bicycle)"))
         })?;
         let key = row.get::<u32>(track)?;
-        let entry = (t, [row.get(length)?, row.get(width)?], [row.get(first)?, row.get(last)?], row.get::<u32>(count)? as usize);
+        let entry = TrackMeta {
+            agent_type: t,
+            size: [row.get(length)?, row.get(width)?],
+            first: row.get(first)?,
+            last: row.get(last)?,
+            count: row.get::<u32>(count)? as usize,
+        };
         if out.insert(key, entry).is_some() {
             return Err(row.err(format!("track {key} is listed twice")));
         }
@@ -169,7 +185,7 @@ pub fn read_recording(dir: &Path, id: &str, map: Option<&Path>) -> Result<(Recor
     }
     let mut tracks = Vec::with_capacity(tracks_meta.len());
     let mut last_frame = 0u32;
-    for (key, (agent_type, size, [first, last], count)) in &tracks_meta {
+    for (key, TrackMeta { agent_type, size, first, last, count }) in &tracks_meta {
         let list = states.remove(key).unwrap_or_default();
         let span = list.first().map(|f| f.0).zip(list.last().map(|f| f.0));
         if list.len() != *count || span != Some((*first, *last)) {

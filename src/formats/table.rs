@@ -49,7 +49,7 @@ struct Row {
 
 /// A table's recordings are named after its file (without the extension).
 pub fn read_table(file: &Path, opts: &TableOptions) -> Result<(Recording, TableReport)> {
-    if !(opts.time_step > 0.0) {
+    if opts.time_step.is_nan() || opts.time_step <= 0.0 {
         return Err(Error::Invalid(format!("time step: {} is not a positive number of seconds", opts.time_step)));
     }
     let text = std::fs::read_to_string(file).map_err(|e| Error::io(file, e))?;
