@@ -322,26 +322,36 @@ async fn the_worker_is_bounded_and_times_out() {
     assert_eq!((late.kind, late.kind.status()), (ErrorKind::Timeout, StatusCode::GATEWAY_TIMEOUT));
 }
 
-#[tokio::test]
-async fn evaluation_jobs_report_progress_and_results() {
-    let state = ready_state(ServerConfig::default());
-    let body = r#"{"dataset": "sim", "split": "all", "predictor": "model", "limit": 12}"#;
-    let (s, job) = json_of(&state, "POST", "/api/v1/evaluations", Some(body)).await;
+/// Starts an evaluation job and polls it until it ends; the finished job.
+async fn finished_job(state: &AppState, body: &str) -> Value {
+    let (s, job) = json_of(state, "POST", "/api/v1/evaluations", Some(body)).await;
     assert_eq!((s, job["total"].clone()), (StatusCode::ACCEPTED, json!(12)));
     let id = job["id"].as_u64().unwrap();
-    let mut done = Value::Null;
     for _ in 0..200 {
-        let (_, v) = json_of(&state, "GET", &format!("/api/v1/evaluations/{id}"), None).await;
+        let (_, v) = json_of(state, "GET", &format!("/api/v1/evaluations/{id}"), None).await;
         if v["state"] != "running" {
-            done = v;
-            break;
+            return v;
         }
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
+    panic!("job {id} did not finish");
+}
+
+#[tokio::test]
+async fn evaluation_jobs_report_progress_and_results() {
+    let state = ready_state(ServerConfig::default());
+    let done = finished_job(&state, r#"{"dataset": "sim", "split": "all", "predictor": "model", "limit": 12}"#).await;
     assert_eq!(done["state"], "done", "{done}");
     assert_eq!(done["done"], 12);
     assert_eq!(done["result"]["data"]["samples"], 12);
     assert!(done["result"]["predictors"][0]["groups"]["all"]["min_fde"].as_f64().unwrap().is_finite());
+    assert_eq!(done["result"]["predictors"][0]["repeated_agents"], 0);
+    // Once per window start: agents near several egos are scored once.
+    let once =
+        finished_job(&state, r#"{"dataset": "sim", "split": "all", "predictor": "cv", "limit": 12, "protocol": "once"}"#).await;
+    let p = &once["result"]["predictors"][0];
+    let every = done["result"]["predictors"][0]["groups"]["all"]["agents"].as_u64().unwrap();
+    assert_eq!(p["groups"]["all"]["agents"].as_u64().unwrap() + p["repeated_agents"].as_u64().unwrap(), every, "{once}");
     let bad = StatusCode::UNPROCESSABLE_ENTITY;
     let url = "/api/v1/evaluations";
     expect_error(&state, "POST", url, Some(r#"{"dataset": "sim", "predictor": "oracle"}"#), bad, "invalid_field", "predictor")

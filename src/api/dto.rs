@@ -301,7 +301,7 @@ pub enum PredictorName {
 
 #[derive(Clone, Debug, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-#[schema(example = json!({"dataset": "dlp-sim", "split": "val", "predictor": "model", "hide_polylines": 0.0, "limit": 500}))]
+#[schema(example = json!({"dataset": "dlp-sim", "split": "val", "predictor": "model", "hide_polylines": 0.0, "limit": 500, "protocol": "samples"}))]
 pub struct EvaluationRequest {
     pub dataset: String,
     /// train, val or all (default val).
@@ -311,6 +311,9 @@ pub struct EvaluationRequest {
     pub hide_polylines: Option<f64>,
     /// Score only the first this many scenes of the split.
     pub limit: Option<usize>,
+    /// `samples` (default, the paper's: every agent of every scene) or `once` (every agent once
+    /// per window start).
+    pub protocol: Option<crate::eval::Protocol>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, ToSchema)]

@@ -6,7 +6,7 @@ use super::error::{ApiError, ApiResult, ErrorKind};
 use super::{AppState, ServedModel};
 use crate::baselines::{ConstantVelocity, Ekf};
 use crate::eval::report::{Report, predictor_report};
-use crate::eval::{Protocol, Scope, evaluate_some};
+use crate::eval::{Scope, evaluate_some};
 use crate::model::predictor::ModelPredictor;
 use crate::predict::Predictor;
 use crate::sample::SplitName;
@@ -118,7 +118,7 @@ async fn start_evaluation(
         let result = evaluate_some(
             &d.set,
             p.as_ref(),
-            Scope { split, limit: j.request.limit, protocol: Protocol::Samples },
+            Scope { split, limit: j.request.limit, protocol: j.request.protocol.unwrap_or_default() },
             None,
             &j.done,
         )

@@ -106,7 +106,7 @@ struct DumpLine<'a> {
 }
 
 /// Which agents of the chosen samples are scored.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Protocol {
     /// Every agent of every sample (the paper's: an agent near several egos counts in each).
