@@ -1,6 +1,8 @@
 //! The HTTP API through `app(state)` (no socket): every endpoint, every documented error, the
 //! limits, the worker's bounds, the metrics and the OpenAPI drift check.
 
+mod common;
+
 use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
 use http_body_util::BodyExt;
@@ -10,7 +12,7 @@ use parkdiffusion::api::{AppState, Dataset, Loaded, ServedModel, ServerConfig, a
 use parkdiffusion::sample::{SampleConfig, Split, build_set};
 use parkdiffusion::sim::{SimConfig, simulate_recording};
 use parkdiffusion::train::checkpoint::{load_model, parameter_count};
-use parkdiffusion::train::{TrainConfig, train};
+use parkdiffusion::train::train;
 use serde_json::{Value, json};
 use std::sync::{Arc, OnceLock};
 use std::time::Duration;
@@ -25,19 +27,7 @@ fn loaded() -> &'static (Arc<ServedModel>, Arc<Dataset>) {
         let names: Vec<String> = recs.iter().map(|r| r.name.clone()).collect();
         let set = build_set(&recs, &SampleConfig::default(), Split::by_tenths(&names)).unwrap().0;
         let dir = std::env::temp_dir().join(format!("pd-api-{}", std::process::id()));
-        let tiny = TrainConfig {
-            dim: 16,
-            heads: 2,
-            hidden: 32,
-            modes: 3,
-            batch_size: 8,
-            denoiser_epochs: 1,
-            initializer_epochs: 1,
-            samples_per_epoch: Some(32),
-            val_samples: 8,
-            ..TrainConfig::default()
-        };
-        train(&set, "hash", &tiny, &dir, false).unwrap();
+        train(&set, "hash", &common::tiny_training(), &dir, false).unwrap();
         let (model, checkpoint) = load_model(&dir).unwrap();
         let parameters = parameter_count(&dir).unwrap();
         let served = ServedModel { name: "tiny".into(), model, checkpoint, parameters, report: Some(json!({"table_1": {}})) };

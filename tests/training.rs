@@ -1,6 +1,9 @@
 //! Two-stage training on a tiny configuration: it runs, writes a checkpoint that loads back and
 //! predicts the same, is repeatable for a seed, and resumes.
 
+mod common;
+
+use common::tiny_training;
 use parkdiffusion::eval::{Group, evaluate};
 use parkdiffusion::model::predictor::ModelPredictor;
 use parkdiffusion::sample::{SampleConfig, SampleSet, Split, SplitName, build_set};
@@ -15,31 +18,16 @@ fn samples() -> SampleSet {
     build_set(&recs, &SampleConfig::default(), Split::by_tenths(&names)).unwrap().0
 }
 
-fn tiny() -> TrainConfig {
-    TrainConfig {
-        dim: 16,
-        heads: 2,
-        hidden: 32,
-        modes: 3,
-        batch_size: 8,
-        denoiser_epochs: 1,
-        initializer_epochs: 1,
-        samples_per_epoch: Some(48),
-        val_samples: 20,
-        ..TrainConfig::default()
-    }
-}
-
 #[test]
 fn training_writes_a_repeatable_checkpoint_that_predicts() {
     let set = samples();
     let base = std::env::temp_dir().join(format!("pd-train-{}", std::process::id()));
     let (a, b) = (base.join("a"), base.join("b"));
-    let first = train(&set, "hash", &tiny(), &a, false).unwrap();
+    let first = train(&set, "hash", &tiny_training(), &a, false).unwrap();
     assert_eq!(first.history.len(), 2);
     assert!(first.history[1].val_min_fde.is_some_and(|f| f.is_finite()));
     assert_eq!(first.provenance.data_hash, "hash");
-    let second = train(&set, "hash", &tiny(), &b, false).unwrap();
+    let second = train(&set, "hash", &tiny_training(), &b, false).unwrap();
     assert_eq!(first.history, second.history, "the same seed trains the same model");
     assert_eq!(std::fs::read(a.join("model.safetensors")).unwrap(), std::fs::read(b.join("model.safetensors")).unwrap());
 
@@ -52,11 +40,11 @@ fn training_writes_a_repeatable_checkpoint_that_predicts() {
 
     // Resuming a finished run trains nothing more and keeps the weights.
     let before = std::fs::read(a.join("model.safetensors")).unwrap();
-    let resumed = train(&set, "hash", &tiny(), &a, true).unwrap();
+    let resumed = train(&set, "hash", &tiny_training(), &a, true).unwrap();
     assert_eq!(resumed.history.len(), 2);
     assert_eq!(std::fs::read(a.join("model.safetensors")).unwrap(), before);
     // …but not with other data.
-    assert!(train(&set, "other", &tiny(), &a, true).is_err());
+    assert!(train(&set, "other", &tiny_training(), &a, true).is_err());
     std::fs::remove_dir_all(base).unwrap();
 }
 
@@ -66,13 +54,13 @@ fn the_model_report_holds_every_table() {
     use parkdiffusion::model::Components;
     let set = samples();
     let base = std::env::temp_dir().join(format!("pd-report-{}", std::process::id()));
-    let vanilla = TrainConfig { components: Components { map: false, types: false, kinematics: false }, ..tiny() };
+    let vanilla = TrainConfig { components: Components { map: false, types: false, kinematics: false }, ..tiny_training() };
     let load = |dir: std::path::PathBuf, cfg: &TrainConfig| {
         train(&set, "hash", cfg, &dir, false).unwrap();
         let (model, checkpoint) = load_model(&dir).unwrap();
         Trained { dir, model, checkpoint }
     };
-    let full = load(base.join("full"), &tiny());
+    let full = load(base.join("full"), &tiny_training());
     let ablations = [load(base.join("vanilla"), &vanilla)];
     assert!(build(&set, "other", &full, &ablations, vec![]).is_err(), "a model trained on other data is refused");
 
@@ -92,8 +80,8 @@ fn the_model_report_holds_every_table() {
     let configs = base.join("configs");
     std::fs::create_dir_all(&configs).unwrap();
     std::fs::write(configs.join("a.json"), serde_json::to_string(&vanilla).unwrap()).unwrap();
-    std::fs::write(configs.join("b.json"), serde_json::to_string(&tiny()).unwrap()).unwrap();
-    assert_eq!(find_config(&configs, &tiny()), Some(configs.join("b.json")));
+    std::fs::write(configs.join("b.json"), serde_json::to_string(&tiny_training()).unwrap()).unwrap();
+    assert_eq!(find_config(&configs, &tiny_training()), Some(configs.join("b.json")));
     assert_eq!(find_config(&configs, &TrainConfig::default()), None);
     std::fs::remove_dir_all(base).unwrap();
 }

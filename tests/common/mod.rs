@@ -78,6 +78,22 @@ impl Drop for Server {
     }
 }
 
+/// The smallest training that exercises every part: for tests that need a trained model.
+pub fn tiny_training() -> parkdiffusion::train::TrainConfig {
+    parkdiffusion::train::TrainConfig {
+        dim: 16,
+        heads: 2,
+        hidden: 32,
+        modes: 3,
+        batch_size: 8,
+        denoiser_epochs: 1,
+        initializer_epochs: 1,
+        samples_per_epoch: Some(48),
+        val_samples: 20,
+        ..Default::default()
+    }
+}
+
 /// The model the end-to-end tests serve: the shipped one.
 pub fn model() -> String {
     root().join("models/parkdiffusion-sim").display().to_string()
