@@ -1,5 +1,5 @@
 //! `parkdiffusion loadtest`: a bounded loopback load test of `POST /api/v1/predict`. Starts the
-//! server as a child process, posts a validation scene with `--agents` agents (as a client would
+//! server as a child process, posts a scene of the data with `--agents` agents (as a client would
 //! send it: world coordinates, every agent's history, the scene's polylines) from 1, 4 and 16
 //! concurrent keep-alive clients, and prints p50 / p95 / p99 latency, requests per second, errors and the server's RSS. Prints
 //! figures (and JSON with `--json`); asserts nothing.
@@ -113,7 +113,7 @@ fn rss_mb(pid: u32) -> Option<f64> {
 }
 
 pub fn run(model: PathBuf, agents: usize, seconds: f64, json_out: Option<PathBuf>) -> Result<()> {
-    let (set, _) = load_split(&Default::default(), None, SplitName::Val)?;
+    let (set, _) = load_split(&Default::default(), None, SplitName::All)?;
     let sample = set
         .samples
         .iter()
