@@ -132,6 +132,13 @@ fn smoke(name: &str, data: &[&str], sample_config: Option<&str>) -> String {
     }
     run(&args.iter().map(String::as_str).collect::<Vec<_>>());
     run(&["train", "--samples", &cache, "--out", &model, "--config", train_cfg.to_str().unwrap()]);
+    // K and the denoising steps are inference settings, up to the trained ones.
+    run(&["eval", "--samples", &cache, "--predictor", "model", "--model", &model, "--modes", "2", "--steps", "2"]);
+    let wrong = Command::new(env!("CARGO_BIN_EXE_parkdiffusion"))
+        .args(["eval", "--samples", &cache, "--predictor", "model", "--model", &model, "--modes", "4"])
+        .output()
+        .unwrap();
+    assert!(!wrong.status.success() && String::from_utf8_lossy(&wrong.stderr).contains("--modes: 4 is not in 1..=3"));
     let out = run(&["eval", "--samples", &cache, "--predictor", "cv,model", "--model", &model, "--protocol", "once"]);
     String::from_utf8_lossy(&out.stdout).to_string()
 }

@@ -14,11 +14,35 @@ use parkdiffusion::{Error, Result};
 use std::path::PathBuf;
 use std::sync::atomic::AtomicUsize;
 
-fn predictor<'a>(name: &str, model: Option<&'a ParkDiffusion>, hide: f64) -> Result<Box<dyn Predictor + 'a>> {
+/// How the model predicts: K and the denoising steps (the trained values by default), and the
+/// percentage of polylines hidden.
+pub struct Inference {
+    pub modes: Option<usize>,
+    pub steps: Option<usize>,
+    pub hide_percent: f64,
+}
+
+fn model_predictor<'a>(m: &'a ParkDiffusion, how: &Inference) -> Result<ModelPredictor<'a>> {
+    let p = ModelPredictor::new(m, "model");
+    let modes = how.modes.unwrap_or(p.modes);
+    let steps = how.steps.unwrap_or(p.steps);
+    if modes == 0 || modes > m.config.modes {
+        return Err(Error::Invalid(format!("--modes: {modes} is not in 1..={} (the trained K)", m.config.modes)));
+    }
+    if steps > m.config.diffusion_steps {
+        return Err(Error::Invalid(format!("--steps: {steps} is more than the {} diffusion steps", m.config.diffusion_steps)));
+    }
+    if !(0.0..=100.0).contains(&how.hide_percent) {
+        return Err(Error::Invalid(format!("--hide-polylines must be a percentage in [0, 100], not {}", how.hide_percent)));
+    }
+    Ok(ModelPredictor { modes, steps, hide: how.hide_percent / 100.0, ..p })
+}
+
+fn predictor<'a>(name: &str, model: Option<&'a ParkDiffusion>, how: &Inference) -> Result<Box<dyn Predictor + 'a>> {
     match (name, model) {
         ("cv", _) => Ok(Box::new(ConstantVelocity)),
         ("ekf", _) => Ok(Box::new(Ekf)),
-        ("model", Some(m)) => Ok(Box::new(ModelPredictor { hide, ..ModelPredictor::new(m, "model") })),
+        ("model", Some(m)) => Ok(Box::new(model_predictor(m, how)?)),
         ("model", None) => Err(Error::Invalid("--predictor model needs --model DIR".into())),
         (other, _) => Err(Error::Invalid(format!("--predictor: unknown predictor `{other}` (known: cv, ekf, model)"))),
     }
@@ -28,19 +52,16 @@ fn predictor<'a>(name: &str, model: Option<&'a ParkDiffusion>, hide: f64) -> Res
 pub fn run(
     names: &[String],
     model: Option<PathBuf>,
-    hide_percent: f64,
+    how: Inference,
     source: &Source,
     samples: Option<PathBuf>,
     scope: Scope,
     json: Option<PathBuf>,
     dump: Option<PathBuf>,
 ) -> Result<()> {
-    if !(0.0..=100.0).contains(&hide_percent) {
-        return Err(Error::Invalid(format!("--hide-polylines must be a percentage in [0, 100], not {hide_percent}")));
-    }
     let loaded = model.as_deref().map(load_model).transpose()?;
     let model = loaded.as_ref().map(|(m, _)| m);
-    let predictors = names.iter().map(|n| predictor(n, model, hide_percent / 100.0)).collect::<Result<Vec<_>>>()?;
+    let predictors = names.iter().map(|n| predictor(n, model, &how)).collect::<Result<Vec<_>>>()?;
     let (set, hash) = load_samples(source, samples)?;
     let mut dump_file = dump.as_ref().map(|p| parkdiffusion::error::create_file(p)).transpose()?;
     let mut reports = Vec::new();

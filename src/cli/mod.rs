@@ -160,6 +160,12 @@ enum Command {
         /// Hide this percentage of each sample's polylines from the model (context masking).
         #[arg(long, default_value_t = 0.0)]
         hide_polylines: f64,
+        /// K: modes predicted, up to the trained K (default: the trained K).
+        #[arg(long)]
+        modes: Option<usize>,
+        /// Denoising steps (default: the trained leapfrog steps).
+        #[arg(long)]
+        steps: Option<usize>,
         #[command(flatten)]
         source: source::Source,
         /// A sample cache written by `samples` (instead of --data).
@@ -198,9 +204,10 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Openapi { out } => serve::openapi(out.as_deref()),
         Command::Bench { model, source, samples, json } => bench::run(model, &source, samples, json),
         Command::Train { source, samples, out, config, resume } => train::run(&source, samples, &out, config.as_deref(), resume),
-        Command::Eval { predictor, model, hide_polylines, source, samples, split, protocol, json, dump } => {
+        Command::Eval { predictor, model, hide_polylines, modes, steps, source, samples, split, protocol, json, dump } => {
             let scope = parkdiffusion::eval::Scope { split, limit: None, protocol };
-            eval::run(&predictor, model, hide_polylines, &source, samples, scope, json, dump)
+            let how = eval::Inference { modes, steps, hide_percent: hide_polylines };
+            eval::run(&predictor, model, how, &source, samples, scope, json, dump)
         }
     }
 }
