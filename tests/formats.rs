@@ -75,6 +75,13 @@ fn bad_ind_files_fail_with_file_and_line() {
         "relation 200: member way 109 does not exist",
     );
     ind_fails("xml", map, |t| t.replace("</osm>", "</os>"), "invalid XML");
+    // Through the command line: the same message and a non-zero exit code.
+    let data = ind_dataset(&scratch("cli"));
+    let meta = data.join("08_tracksMeta.csv");
+    std::fs::write(&meta, std::fs::read_to_string(&meta).unwrap().replace(",bicycle", ",unicycle")).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_parkdiffusion")).args(["inspect", "--format", "ind"]).arg(&data).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && text.contains("08_tracksMeta.csv: line 5") && text.contains("unicycle"), "{text}");
     let data = ind_dataset(&scratch("nomap"));
     std::fs::remove_dir_all(data.parent().unwrap().join("maps")).unwrap();
     let err = ind::read_recording(&data, "07", None).unwrap_err().to_string();
