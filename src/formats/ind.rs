@@ -45,13 +45,7 @@ fn file_of(dir: &Path, id: &str, kind: &str) -> PathBuf {
 
 /// The recording ids in `dir`: every `XX_tracks.csv`, sorted.
 pub fn recording_ids(dir: &Path) -> Result<Vec<String>> {
-    let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-    let mut ids: Vec<String> = entries
-        .filter_map(|e| e.ok())
-        .filter_map(|e| e.file_name().to_str().and_then(|n| n.strip_suffix("_tracks.csv")).map(str::to_string))
-        .collect();
-    ids.sort();
-    Ok(ids)
+    super::names_before(dir, "_tracks.csv")
 }
 
 pub fn read_meta(dir: &Path, id: &str) -> Result<RecordingMeta> {

@@ -8,3 +8,15 @@ pub mod ind;
 pub mod lanelet2;
 pub mod table;
 pub mod utm;
+
+/// The file names in `dir` that end in `suffix`, without it, sorted: the recordings of a layout
+/// that names its files `RECORDING{suffix}`.
+fn names_before(dir: &std::path::Path, suffix: &str) -> crate::Result<Vec<String>> {
+    let entries = std::fs::read_dir(dir).map_err(|e| crate::Error::io(dir, e))?;
+    let mut names: Vec<String> = entries
+        .filter_map(|e| e.ok())
+        .filter_map(|e| e.file_name().to_str().and_then(|n| n.strip_suffix(suffix)).map(str::to_string))
+        .collect();
+    names.sort();
+    Ok(names)
+}

@@ -23,13 +23,7 @@ fn file_of(dir: &Path, name: &str, kind: &str) -> PathBuf {
 
 /// The names of the recordings in `dir`: every `NAME_scene.json`, sorted.
 pub fn recording_names(dir: &Path) -> crate::Result<Vec<String>> {
-    let entries = std::fs::read_dir(dir).map_err(|e| crate::Error::io(dir, e))?;
-    let mut names: Vec<String> = entries
-        .filter_map(|e| e.ok())
-        .filter_map(|e| e.file_name().to_str().and_then(|n| n.strip_suffix("_scene.json")).map(str::to_string))
-        .collect();
-    names.sort();
-    Ok(names)
+    super::names_before(dir, "_scene.json")
 }
 
 // Records as they appear in the files. Fields are optional here so that a missing one is reported
