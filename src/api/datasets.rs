@@ -24,7 +24,7 @@ pub fn routes() -> OpenApiRouter<AppState> {
 }
 
 fn split_of(d: &Dataset, recording: &str) -> &'static str {
-    if d.set.split.contains(SplitName::Val, recording) { "val" } else { "train" }
+    d.set.split.part_of(recording).unwrap_or(SplitName::Train).name()
 }
 
 pub fn info(d: &Dataset) -> DatasetInfo {

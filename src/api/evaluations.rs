@@ -90,8 +90,9 @@ async fn start_evaluation(
     let split = match request.split.as_deref().unwrap_or("val") {
         "train" => SplitName::Train,
         "val" => SplitName::Val,
+        "test" => SplitName::Test,
         "all" => SplitName::All,
-        other => return Err(ApiError::invalid(format!("split: `{other}` is not train, val or all"))),
+        other => return Err(ApiError::invalid(format!("split: `{other}` is not train, val, test or all"))),
     };
     let hide = request.hide_polylines.unwrap_or(0.0);
     if !(0.0..=100.0).contains(&hide) {

@@ -283,7 +283,7 @@ async fn predict_posted(
         config: cfg.clone(),
         recordings: vec![map],
         samples: Vec::new(),
-        split: Split { train: vec![], val: vec![] },
+        split: Split { train: vec![], val: vec![], test: vec![] },
     };
     run(&state, model, Arc::new(set), sample, s, sample_ids, skipped).await
 }

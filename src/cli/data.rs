@@ -2,7 +2,7 @@
 //! `data/dlp-sim`, made on first use, with its sample cache beside them) or any [`Source`].
 
 use super::source::{Format, Source};
-use parkdiffusion::sample::{SampleConfig, SampleSet, Split, SplitName, read_cache_split, write_cache};
+use parkdiffusion::sample::{SampleConfig, SampleSet, SplitName, read_cache_split, write_cache};
 use parkdiffusion::sim::{SimConfig, simulate as run_simulation};
 use parkdiffusion::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -19,7 +19,7 @@ pub fn simulate(out: &Path, recordings: usize, minutes: Option<f64>, seed: u64) 
     let stats = run_simulation(&cfg, out)?;
     let sum = |f: fn(&parkdiffusion::sim::SimStats) -> usize| stats.iter().map(f).sum::<usize>();
     println!(
-        "wrote {recordings} recordings to {} in {:.1} s: {} arrivals, {} departures, {} pedestrians, {} turned away, {} hard stops, {} pedestrians gave up",
+        "wrote {recordings} recordings to {} in {:.1} s: {} arrivals, {} departures, {} pedestrians, {} turned away, {} hard stops, {} pedestrians gave up, {} arrivals still waiting at the gate at the end, {} agents stalled at the end",
         out.display(),
         start.elapsed().as_secs_f64(),
         sum(|s| s.arrivals),
@@ -27,7 +27,9 @@ pub fn simulate(out: &Path, recordings: usize, minutes: Option<f64>, seed: u64) 
         sum(|s| s.pedestrians),
         sum(|s| s.turned_away),
         sum(|s| s.hard_stops),
-        sum(|s| s.gave_up)
+        sum(|s| s.gave_up),
+        sum(|s| s.waiting_at_gate),
+        sum(|s| s.stalled_at_end)
     );
     Ok(())
 }
@@ -74,7 +76,7 @@ pub fn load_with(source: &Source, cfg: SampleConfig, keep: SplitName) -> Result<
     eprintln!("building samples from {} …", dir.display());
     let recordings: Vec<_> = source.read(&dir)?.into_iter().map(|r| r.recording).collect();
     let names: Vec<String> = recordings.iter().map(|r| r.name.clone()).collect();
-    let (set, _) = parkdiffusion::sample::build_set(&recordings, &cfg, Split::choose(&names, &source.val)?)?;
+    let (set, _) = parkdiffusion::sample::build_set(&recordings, &cfg, source.split(&names)?)?;
     let Some(cache) = cache else {
         let hash = parkdiffusion::sample::content_hash_of(&set);
         return Ok((set.keep(keep), hash));

@@ -1,7 +1,11 @@
 //! `parkdiffusion samples`: builds and caches the samples and prints the figures that calibrate
-//! the data against the real DLP set and the paper, beside their targets.
+//! the data against the real DLP set and the paper, beside their targets: sizes, the Table V
+//! agent-count mix in each split, the share of scored agents standing still, and the EKF on the
+//! validation split against the paper's EKF on real DLP (Table I, ± 25 %).
 
 use super::source::Source;
+use parkdiffusion::baselines::Ekf;
+use parkdiffusion::eval::{Group, evaluate};
 use parkdiffusion::sample::{BUCKETS, SampleSet, Split, SplitName, bucket_label, bucket_of, build_set, write_cache};
 use parkdiffusion::scene::Class;
 use parkdiffusion::{Error, Result};
@@ -11,11 +15,31 @@ use std::path::Path;
 
 /// The paper's Table V share of samples per agent-count bucket, percent.
 const PAPER_MIX: [f64; 6] = [41.6, 33.4, 13.8, 6.8, 2.7, 1.8];
-/// The real DLP set (FORMATS.md) and the paper's split.
+/// The real DLP set and the paper's split.
 const REAL_FRAMES: usize = 317_873;
 const REAL_AGENTS: usize = 5_188;
 const PAPER_TRAIN: usize = 51_750;
 const PAPER_VAL: usize = 5_750;
+/// The paper's EKF on real DLP (Table I): minFDE (m) and MR (%) per class; the simulated set
+/// must come within ± 25 % of each.
+const PAPER_EKF: [(Group, f64, f64); 2] = [(Group::Vehicle, 2.90, 53.0), (Group::Pedestrian, 1.10, 15.0)];
+const EKF_TOLERANCE: f64 = 0.25;
+
+/// One figure beside its target.
+#[derive(Serialize)]
+struct Check {
+    figure: String,
+    value: f64,
+    low: f64,
+    high: f64,
+    ok: bool,
+}
+
+impl Check {
+    fn new(figure: String, value: f64, low: f64, high: f64) -> Check {
+        Check { figure, value, low, high, ok: (low..=high).contains(&value) }
+    }
+}
 
 #[derive(Serialize)]
 struct Figures {
@@ -25,7 +49,10 @@ struct Figures {
     agents_per_recording_minute: f64,
     samples: BTreeMap<&'static str, usize>,
     agents_per_class: BTreeMap<&'static str, BTreeMap<&'static str, usize>>,
-    bucket_share: Vec<(String, f64, f64)>,
+    /// Per split and class: the share of scored agents standing still over their whole window.
+    still_share: BTreeMap<&'static str, BTreeMap<&'static str, f64>>,
+    /// The calibration checks: agent-count mix per split, EKF per class on the validation split.
+    checks: Vec<Check>,
     left_out: parkdiffusion::sample::BuildStats,
     split: Split,
     content_hash: String,
@@ -36,23 +63,29 @@ pub fn run(source: &Source, out: &Path, json: Option<&Path>) -> Result<()> {
     let cfg = source.sample_config()?;
     let recordings: Vec<_> = source.read(data)?.into_iter().map(|r| r.recording).collect();
     let names: Vec<String> = recordings.iter().map(|r| r.name.clone()).collect();
-    let split = Split::choose(&names, &source.val)?;
+    let split = source.split(&names)?;
     let (set, left_out) = build_set(&recordings, &cfg, split)?;
     let hash = write_cache(out, &set)?;
     let frames: usize = recordings.iter().map(|r| r.frame_count()).sum();
     let agents: usize = recordings.iter().map(|r| r.tracks.len()).sum();
     let minutes: f64 = recordings.iter().map(|r| r.duration() / 60.0).sum();
+    let mut checks = mix_checks(&set);
+    checks.extend(ekf_checks(&set)?);
     let figures = Figures {
         recordings: recordings.len(),
         frames,
         agents,
         agents_per_recording_minute: agents as f64 / minutes.max(1e-9),
-        samples: [("train", SplitName::Train), ("val", SplitName::Val)]
-            .into_iter()
-            .map(|(n, s)| (n, set.of_split(s).count()))
-            .collect(),
-        agents_per_class: class_table(&set),
-        bucket_share: bucket_share(&set),
+        samples: SplitName::PARTS.into_iter().map(|s| (s.name(), set.of_split(s).count())).collect(),
+        agents_per_class: per_split(&set, |agents| {
+            let mut counts = BTreeMap::new();
+            for a in agents {
+                *counts.entry(a.agent_type.class().name()).or_default() += 1;
+            }
+            counts
+        }),
+        still_share: per_split(&set, still_share),
+        checks,
         left_out,
         split: set.split.clone(),
         content_hash: hash,
@@ -65,27 +98,56 @@ pub fn run(source: &Source, out: &Path, json: Option<&Path>) -> Result<()> {
     Ok(())
 }
 
-fn class_table(set: &SampleSet) -> BTreeMap<&'static str, BTreeMap<&'static str, usize>> {
-    [("train", SplitName::Train), ("val", SplitName::Val)]
-        .into_iter()
-        .map(|(name, split)| {
-            let mut counts = BTreeMap::new();
-            for s in set.of_split(split) {
-                for a in &s.agents {
-                    *counts.entry(a.agent_type.class().name()).or_default() += 1;
-                }
-            }
-            (name, counts)
-        })
-        .collect()
+/// `f` of the agents of each split's samples.
+fn per_split<T>(set: &SampleSet, f: impl Fn(&mut dyn Iterator<Item = &parkdiffusion::sample::AgentSample>) -> T) -> BTreeMap<&'static str, T> {
+    SplitName::PARTS.into_iter().map(|split| (split.name(), f(&mut set.of_split(split).flat_map(|s| &s.agents)))).collect()
 }
 
-/// Per bucket: label, share of all samples (percent), the paper's share.
-fn bucket_share(set: &SampleSet) -> Vec<(String, f64, f64)> {
-    let mut counts = [0usize; BUCKETS.len()];
-    set.samples.iter().for_each(|s| counts[bucket_of(s.agents.len())] += 1);
-    let n = set.samples.len().max(1) as f64;
-    (0..BUCKETS.len()).map(|b| (bucket_label(b), 100.0 * counts[b] as f64 / n, PAPER_MIX[b])).collect()
+/// Per class, the percentage of scored agents that stand still over their whole window.
+fn still_share(agents: &mut dyn Iterator<Item = &parkdiffusion::sample::AgentSample>) -> BTreeMap<&'static str, f64> {
+    let mut counts: BTreeMap<&'static str, (usize, usize)> = BTreeMap::new();
+    for a in agents.filter(|a| a.scored() && a.agent_type.class() != Class::Other) {
+        let c = counts.entry(a.agent_type.class().name()).or_default();
+        c.0 += a.still() as usize;
+        c.1 += 1;
+    }
+    counts.into_iter().map(|(k, (still, all))| (k, 100.0 * still as f64 / all.max(1) as f64)).collect()
+}
+
+/// The share of each split's samples per agent-count bucket, against the paper's ± 5 points.
+fn mix_checks(set: &SampleSet) -> Vec<Check> {
+    let mut checks = Vec::new();
+    for split in SplitName::PARTS {
+        let mut counts = [0usize; BUCKETS.len()];
+        set.of_split(split).for_each(|s| counts[bucket_of(s.agents.len())] += 1);
+        let n = counts.iter().sum::<usize>();
+        if n == 0 {
+            continue;
+        }
+        for (b, paper) in PAPER_MIX.iter().enumerate() {
+            let share = 100.0 * counts[b] as f64 / n as f64;
+            checks.push(Check::new(format!("{} samples with {} agents [%]", split.name(), bucket_label(b)), share, paper - 5.0, paper + 5.0));
+        }
+    }
+    checks
+}
+
+/// The EKF on the validation split against the paper's EKF on real DLP, per class.
+fn ekf_checks(set: &SampleSet) -> Result<Vec<Check>> {
+    if set.of_split(SplitName::Val).next().is_none() {
+        return Ok(Vec::new());
+    }
+    let e = evaluate(set, &Ekf, SplitName::Val, None)?;
+    let mut checks = Vec::new();
+    for (group, fde, mr) in PAPER_EKF {
+        let Some(s) = e.groups.get(&group).and_then(|a| a.summary()) else {
+            continue;
+        };
+        let (lo, hi) = (1.0 - EKF_TOLERANCE, 1.0 + EKF_TOLERANCE);
+        checks.push(Check::new(format!("EKF {} minFDE on val [m]", group.name()), s.min_fde, fde * lo, fde * hi));
+        checks.push(Check::new(format!("EKF {} MR on val [%]", group.name()), s.miss_rate, mr * lo, mr * hi));
+    }
+    Ok(checks)
 }
 
 fn print(f: &Figures, out: &Path) {
@@ -97,8 +159,9 @@ fn print(f: &Figures, out: &Path) {
     println!("| new agents per recording-minute | {:.1} | ≈ 25 | |", f.agents_per_recording_minute);
     println!("| training samples | {} | ≥ {PAPER_TRAIN} | {} |", f.samples["train"], check(f.samples["train"] >= PAPER_TRAIN));
     println!("| validation samples | {} | ≥ {PAPER_VAL} | {} |", f.samples["val"], check(f.samples["val"] >= PAPER_VAL));
-    for (label, share, paper) in &f.bucket_share {
-        println!("| samples with {label} agents | {share:.1} % | {paper:.1} % ± 5 | {} |", check((share - paper).abs() <= 5.0));
+    println!("| test samples | {} | | |", f.samples["test"]);
+    for c in &f.checks {
+        println!("| {} | {:.2} | {:.2} – {:.2} | {} |", c.figure, c.value, c.low, c.high, check(c.ok));
     }
     println!();
     for (split, counts) in &f.agents_per_class {
@@ -106,11 +169,15 @@ fn print(f: &Figures, out: &Path) {
             Class::ALL.iter().map(|c| format!("{} {}", c.name(), counts.get(c.name()).copied().unwrap_or(0))).collect();
         println!("agents in {split} samples: {}", parts.join(", "));
     }
+    for (split, shares) in &f.still_share {
+        let parts: Vec<String> = shares.iter().map(|(c, s)| format!("{c} {s:.1} %")).collect();
+        println!("scored agents standing still over their whole window in {split}: {}", parts.join(", "));
+    }
     let l = &f.left_out;
     println!(
         "left out: {} windows with a parked ego, {} agents over the agent limit, {} agents of class other, {} soft and {} hard polylines over the limits",
         l.parked_egos, l.agents_over_limit, l.other_class_agents, l.soft_over_limit, l.hard_over_limit
     );
-    println!("split: train {:?}\n       val {:?}", f.split.train, f.split.val);
+    println!("split: train {:?}\n       val {:?}\n       test {:?}", f.split.train, f.split.val, f.split.test);
     println!("wrote {} (content hash {})", out.display(), f.content_hash);
 }

@@ -63,9 +63,14 @@ pub struct Source {
     /// stride, centre = vehicles | agents …); default: the paper's.
     #[arg(long)]
     pub sample_config: Option<PathBuf>,
-    /// Recordings for validation, comma-separated; default: every tenth by name.
+    /// Recordings for validation, comma-separated; default: every tenth by name (or the `val/`
+    /// folder where the data has train/, val/ and test/ folders).
     #[arg(long, value_delimiter = ',')]
     pub val: Vec<String>,
+    /// Recordings for test, comma-separated, reserved for published figures; default: the fifth
+    /// of every ten by name (or the `test/` folder).
+    #[arg(long, value_delimiter = ',')]
+    pub test: Vec<String>,
 }
 
 /// One recording as read, with what the reader met besides it, for people and as JSON.
@@ -81,6 +86,16 @@ impl Source {
             self.sample_config.as_deref().map(parkdiffusion::error::read_json).transpose()?.unwrap_or_default();
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// The split of recordings `names`: by folders where the data comes in train/, val/ and
+    /// test/ folders, else the chosen or default recordings.
+    pub fn split(&self, names: &[String]) -> Result<parkdiffusion::sample::Split> {
+        use parkdiffusion::sample::Split;
+        match Split::by_folders(names) {
+            Some(split) => Ok(split),
+            None => Split::choose(names, &self.val, &self.test),
+        }
     }
 
     fn table_options(&self) -> Result<table::TableOptions> {

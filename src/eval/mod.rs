@@ -61,6 +61,8 @@ impl Group {
 #[derive(Clone, Debug, Default)]
 pub struct Evaluation {
     pub groups: BTreeMap<Group, Accumulator>,
+    /// The same for the agents that move (not standing still over their whole window).
+    pub moving: BTreeMap<Group, Accumulator>,
     pub buckets: BTreeMap<usize, BTreeMap<Group, Accumulator>>,
     pub bucket_samples: BTreeMap<usize, usize>,
     pub samples: usize,
@@ -72,8 +74,10 @@ pub struct Evaluation {
 
 impl Evaluation {
     fn merge(mut self, o: Evaluation) -> Evaluation {
-        for (g, a) in o.groups {
-            self.groups.entry(g).or_default().merge(&a);
+        for (mine, theirs) in [(&mut self.groups, o.groups), (&mut self.moving, o.moving)] {
+            for (g, a) in theirs {
+                mine.entry(g).or_default().merge(&a);
+            }
         }
         for (b, groups) in o.buckets {
             let mine = self.buckets.entry(b).or_default();
@@ -205,8 +209,12 @@ pub fn evaluate_some(
                     e.unscored += 1;
                     continue;
                 };
+                let moving = !agent.still();
                 for g in [group, Group::All] {
                     e.groups.entry(g).or_default().add(&s);
+                    if moving {
+                        e.moving.entry(g).or_default().add(&s);
+                    }
                     e.buckets.entry(bucket).or_default().entry(g).or_default().add(&s);
                 }
                 if want_dump {

@@ -46,11 +46,13 @@ pub struct DataSizes {
     pub content_hash: String,
     pub train_recordings: usize,
     pub val_recordings: usize,
+    pub test_recordings: usize,
     pub train_samples: usize,
     pub val_samples: usize,
+    pub test_samples: usize,
 }
 
-/// The model's all-agent figure over the EKF's; the issue's targets are ≤ 0.4, 0.35 and 0.3.
+/// The model's all-agent figure over the EKF's; the targets are ≤ 0.4, 0.35 and 0.3.
 #[derive(Serialize)]
 pub struct Ratios {
     pub min_ade: f64,
@@ -74,7 +76,7 @@ pub struct AblationRow {
 pub struct ModelReport {
     pub model: ModelInfo,
     pub data: DataSizes,
-    /// Table I and Table V: CV, EKF and the model on the validation split.
+    /// Table I and Table V: CV, EKF and the model on the test split.
     pub table_1: Report,
     pub ratios_to_ekf: Ratios,
     /// Table III, in the order given (vanilla → + map → + type → + kinematics).
@@ -114,7 +116,7 @@ fn info(t: &Trained) -> Result<ModelInfo> {
 }
 
 fn scored(set: &SampleSet, p: &dyn Predictor) -> Result<PredictorReport> {
-    Ok(predictor_report(&p.name(), &evaluate(set, p, SplitName::Val, None)?))
+    Ok(predictor_report(&p.name(), &evaluate(set, p, SplitName::Test, None)?))
 }
 
 fn all(r: &PredictorReport) -> Result<&Summary> {
@@ -122,7 +124,7 @@ fn all(r: &PredictorReport) -> Result<&Summary> {
 }
 
 /// Scores `main` (with the baselines and under masking) and each of `ablations` on the
-/// validation split of `set` (content hash `hash`).
+/// test split of `set` (content hash `hash`).
 pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained], reproduce: Vec<String>) -> Result<ModelReport> {
     if main.checkpoint.provenance.data_hash != hash {
         return Err(Error::Invalid(format!(
@@ -153,7 +155,7 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
         })
         .collect::<Result<Vec<_>>>()?;
     let count = |which| set.of_split(which).count();
-    let table_1 = Report::new(set, hash, SplitName::Val, count(SplitName::Val), predictors.into());
+    let table_1 = Report::new(set, hash, SplitName::Test, count(SplitName::Test), predictors.into());
     Ok(ModelReport {
         model: info(main)?,
         data: DataSizes {
@@ -162,6 +164,8 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
             val_recordings: set.split.val.len(),
             train_samples: count(SplitName::Train),
             val_samples: count(SplitName::Val),
+            test_recordings: set.split.test.len(),
+            test_samples: count(SplitName::Test),
         },
         table_1,
         ratios_to_ekf,
@@ -201,8 +205,8 @@ pub fn report_markdown(r: &ModelReport) -> String {
     let mut out = format!(
         "# ParkDiffusion trained on the simulated Dragon Lake set\n\n\
          Model `{}`: {} parameters ({:.2} MB of weights), components {:?}; seed {}, commit {}.\n\
-         Trained in {:.1} min ({}) on {} training samples from {} recordings; scored on {} validation samples \
-         from {} recordings; data hash {}.\n\n",
+         Trained in {:.1} min ({}) on {} training samples from {} recordings; scored on {} test samples \
+         from {} recordings (no training decision read them); data hash {}.\n\n",
         m.dir.display(),
         m.parameters,
         m.weights_bytes as f64 / 1e6,
@@ -213,8 +217,8 @@ pub fn report_markdown(r: &ModelReport) -> String {
         budget(&m.training, d.train_samples),
         d.train_samples,
         d.train_recordings,
-        d.val_samples,
-        d.val_recordings,
+        d.test_samples,
+        d.test_recordings,
         d.content_hash
     );
     out += "## Table I and Table V: against the baselines\n\n";

@@ -31,6 +31,9 @@ pub struct BucketRow {
 pub struct PredictorReport {
     pub predictor: String,
     pub groups: BTreeMap<Group, Summary>,
+    /// The same for moving agents only (those not standing still over their whole window).
+    #[serde(default)]
+    pub moving: BTreeMap<Group, Summary>,
     pub buckets: Vec<BucketRow>,
     /// Agents whose future leaves the recording: counted, not scored.
     pub unscored_agents: usize,
@@ -49,9 +52,8 @@ impl Report {
     /// The report of `predictors`, scored on `samples` samples of `split` of `set` (content hash `hash`).
     pub fn new(set: &SampleSet, hash: &str, split: SplitName, samples: usize, predictors: Vec<PredictorReport>) -> Report {
         let recordings = match split {
-            SplitName::Train => set.split.train.clone(),
-            SplitName::Val => set.split.val.clone(),
             SplitName::All => set.recordings.iter().map(|r| r.name.clone()).collect(),
+            part => set.split.names(part),
         };
         Report {
             data: DataInfo { split, samples, content_hash: hash.to_string(), recordings },
@@ -82,6 +84,7 @@ pub fn predictor_report(name: &str, e: &Evaluation) -> PredictorReport {
     PredictorReport {
         predictor: name.to_string(),
         groups: summaries(&e.groups),
+        moving: summaries(&e.moving),
         buckets,
         unscored_agents: e.unscored,
         repeated_agents: e.repeated,
@@ -137,6 +140,19 @@ pub fn markdown(report: &Report) -> String {
     out += &header("method", &shown);
     for p in &report.predictors {
         out += &format!("| {} |{}\n", p.predictor, cells(&p.groups, &shown, true));
+    }
+    out += &format!("\nMoving agents only (not within {} m of where they are now over the whole window):\n\n", crate::sample::STILL_RADIUS);
+    out += &header("method", &shown);
+    for p in &report.predictors {
+        out += &format!("| {} |{}\n", p.predictor, cells(&p.moving, &shown, false));
+    }
+    if let Some(p) = report.predictors.first() {
+        let count = |groups: &BTreeMap<Group, Summary>, g: &Group| groups.get(g).map_or(0, |s| s.agents) as f64;
+        let still: Vec<String> = shown
+            .iter()
+            .map(|g| format!("{} {:.1} %", g.name(), 100.0 * (1.0 - count(&p.moving, g) / count(&p.groups, g).max(1.0))))
+            .collect();
+        out += &format!("\nScored agents standing still over their whole window: {}.\n", still.join(", "));
     }
     for p in &report.predictors {
         out += &format!("\nTable V layout for `{}` (agents per sample, the ego included):\n\n", p.predictor);

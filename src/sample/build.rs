@@ -45,8 +45,13 @@ pub fn frame_step(rec: &Recording, dt: f64) -> Result<usize> {
     Ok(step as usize)
 }
 
+/// How far the track gets from where it was at `from`, up to `to`: the largest displacement, not
+/// the path length, which a tracker's jitter inflates for a vehicle standing still.
 fn travel(track: &Track, from: usize, to: usize) -> f64 {
-    (from..to).filter_map(|f| Some((track.state_at(f)?, track.state_at(f + 1)?))).map(|(a, b)| (b.x - a.x).hypot(b.y - a.y)).sum()
+    let Some(start) = track.state_at(from) else {
+        return 0.0;
+    };
+    (from..=to).filter_map(|f| track.state_at(f)).map(|s| (s.x - start.x).hypot(s.y - start.y)).fold(0.0, f64::max)
 }
 
 /// The samples of one recording (its index in the set is `index`) and its map pieces.

@@ -45,8 +45,8 @@ pub struct SampleConfig {
     pub piece_length: f64,
     /// Current times are every `stride` steps.
     pub stride: usize,
-    /// An ego that moves less than this over history and future (metres) gives no sample: parked
-    /// egos would make the task trivial.
+    /// An ego that gets less than this far from where it was at the start of the window (metres,
+    /// over history and future) gives no sample: parked egos would make the task trivial.
     pub min_ego_travel: f64,
     /// Whose frame samples are centred on. Left out of the stored JSON when it is the paper's
     /// choice, so that caches made before it existed keep their content hash.
@@ -131,10 +131,26 @@ pub struct AgentSample {
     pub future_valid: Vec<bool>,
 }
 
+/// An agent that stays within this distance of its current position over its whole window
+/// (history and future) stands still, metres: well outside a tracker's jitter, well inside the
+/// travel of anything that moves at walking pace for a second.
+pub const STILL_RADIUS: f32 = 0.5;
+
 impl AgentSample {
     /// Whether the whole future is known: only such agents are scored.
     pub fn scored(&self) -> bool {
         self.future_valid.iter().all(|v| *v)
+    }
+
+    /// Whether the agent stands still over its whole window (see [`STILL_RADIUS`]).
+    pub fn still(&self) -> bool {
+        let Some(now) = self.history.last().map(|h| [h[0], h[1]]) else {
+            return true;
+        };
+        let near = |p: [f32; 2]| (p[0] - now[0]).hypot(p[1] - now[1]) <= STILL_RADIUS;
+        let past = self.history.iter().zip(&self.history_valid).filter(|(_, v)| **v).all(|(h, _)| near([h[0], h[1]]));
+        let future = self.future.iter().zip(&self.future_valid).filter(|(_, v)| **v).all(|(p, _)| near(*p));
+        past && future
     }
 }
 

@@ -95,18 +95,26 @@ pub struct State {
     pub accel: [f64; 2],
 }
 
+/// Frames over which [`sign_speeds`] measures the displacement: 0.4 s at DLP's 25 Hz, long
+/// enough that a drone tracker's jitter of a few centimetres cannot flip a reversing vehicle's
+/// sign, short enough to catch a change of gear.
+pub const SIGN_WINDOW: usize = 10;
+
 /// Gives each speed (taken as absolute) the sign of the motion, as DLP files require: negative
-/// when the displacement from the previous frame points against the previous heading; the
-/// first state looks at the next frame instead. Standing still counts as forward.
+/// when the displacement over the last [`SIGN_WINDOW`] frames points against the current heading
+/// (only past frames, so no state depends on the future); the first frames look ahead instead, as
+/// far as the track goes. Standing still counts as forward.
 pub fn sign_speeds(states: &mut [State]) {
-    let backwards = |from: &State, to: &State| {
-        let (s, c) = from.heading.sin_cos();
+    let n = states.len();
+    let backwards = |from: &State, to: &State, heading: f64| {
+        let (s, c) = heading.sin_cos();
         (to.x - from.x) * c + (to.y - from.y) * s < 0.0
     };
-    let signs: Vec<bool> = (0..states.len())
-        .map(|i| match i {
-            0 => states.len() > 1 && backwards(&states[0], &states[1]),
-            _ => backwards(&states[i - 1], &states[i]),
+    let signs: Vec<bool> = (0..n)
+        .map(|i| match i.checked_sub(SIGN_WINDOW) {
+            Some(j) => backwards(&states[j], &states[i], states[i].heading),
+            None if i > 0 && n <= SIGN_WINDOW => backwards(&states[0], &states[i], states[i].heading),
+            None => n > 1 && backwards(&states[i], &states[(i + SIGN_WINDOW).min(n - 1)], states[i].heading),
         })
         .collect();
     for (s, reversing) in states.iter_mut().zip(signs) {

@@ -7,10 +7,8 @@ use super::statics::bounds;
 use super::world::{DT, Role, World, boxes_meet};
 use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
 
-/// Comfortable braking used for planning speeds, m/s².
-const BRAKE: f64 = 1.5;
+/// Braking beyond the driver's comfortable rate, when something appears close ahead, m/s².
 pub const MAX_BRAKE: f64 = 4.0;
-const MAX_ACCEL: f64 = 1.2;
 /// Largest lateral acceleration a vehicle accepts in a curve, m/s².
 const LATERAL: f64 = 1.5;
 /// Speed of a vehicle edging past pedestrians who do not make way, m/s: slow enough to stop
@@ -24,29 +22,34 @@ impl World<'_> {
     /// With `stop_at_end` false the vehicle drives off the path's end (out of the scene).
     pub(super) fn drive(&mut self, i: usize, path: &Path, vmax: f64, stop_at_end: bool) -> bool {
         let (s, v, size) = (self.agents[i].s, self.agents[i].v, self.agents[i].size);
+        let (brake, accel, margin) = (self.agents[i].style.brake, self.agents[i].style.accel, self.agents[i].style.margin);
         let length = path.length();
-        let ahead = v * v / (2.0 * BRAKE) + 2.5;
-        let mut target = vmax.min(self.agents[i].cruise);
+        let ahead = v * v / (2.0 * brake) + margin + 1.5;
+        // A lower desired speed (a drift, a hesitation) is reached at the comfortable rate.
+        let desired = self.agents[i].style.desired(DT, v > 2.0).max(v - brake * DT);
+        let mut target = vmax.min(desired);
         let curvature = path.max_curvature(s, ahead);
         if curvature > 1e-6 {
             target = target.min((LATERAL / curvature).sqrt());
         }
         if stop_at_end {
-            target = target.min((2.0 * BRAKE * (length - s)).sqrt());
+            target = target.min((2.0 * brake * (length - s)).sqrt());
         }
         let creep = self.agents[i].stuck > PATIENCE;
         if creep {
             target = target.min(CREEP);
         }
         let block = self.blocked_at(i, path, s, ahead, creep);
-        if let Some((d, _)) = block {
-            target = target.min((2.0 * BRAKE * (d - 1.0).max(0.0)).sqrt());
+        // Drivers differ in how far before a pedestrian they stop.
+        if let Some((d, ped)) = block {
+            let keep = if ped { margin } else { 1.0 };
+            target = target.min((2.0 * brake * (d - keep).max(0.0)).sqrt());
         }
         // Patience runs out only with pedestrians; other holdups resolve themselves.
         let by_pedestrians = block.is_none_or(|(_, ped)| ped);
-        // Brake onto the speed profile at once (it never asks for more than BRAKE, unless
-        // something appears close ahead); speed up gently.
-        let a = if target < v { ((target - v) / DT).max(-MAX_BRAKE) } else { ((target - v) / 0.6).min(MAX_ACCEL) };
+        // Brake onto the speed profile at once (it never asks for more than the driver's
+        // comfortable rate, unless something appears close ahead); speed up in the driver's style.
+        let a = if target < v { ((target - v) / DT).max(-MAX_BRAKE) } else { ((target - v) / 0.6).min(accel) };
         let mut v_new = (v + a * DT).max(0.0);
         if !stop_at_end && s + v_new * DT >= length {
             // Off the end: gone before this frame (the caller leaves at once).

@@ -1,10 +1,13 @@
 //! The built-in simulator of the Dragon Lake lot — the embedded default data set. It writes
-//! DLP-format recordings: vehicles enter, cruise the aisles, choose among free stalls, park forward
-//! or reverse in, and leave by reversing or driving out; drivers walk between their cars and the
-//! lot's edges; other pedestrians cross the lot. Everything is deterministic for a seed.
+//! DLP-format recordings: vehicles enter, search the aisles, choose among free stalls (sometimes
+//! after heading for a taken one), park forward or reverse in (sometimes in several moves), and
+//! leave by reversing or driving out in either direction; drivers walk between their cars and
+//! the lot's edges, pedestrians cross the lot alone or in small groups. Every agent has its own
+//! style ([`style`]), and what is written is what a drone tracker would record ([`tracker`]).
+//! Everything is deterministic for a seed.
 //!
-//! Calibrated against the real DLP set (FORMATS.md §1): 30 recordings of about 7 minutes, about
-//! 25 new agents per recording-minute.
+//! Sized like the real DLP set: 30 recordings of about 7 minutes, about 25 new agents per
+//! recording-minute; `parkdiffusion samples` prints how its figures compare with real data.
 
 mod drive;
 mod junction;
@@ -14,6 +17,8 @@ mod pedestrian;
 mod roads;
 mod spawn;
 mod statics;
+mod style;
+pub mod tracker;
 mod vehicle;
 mod walk;
 mod world;
@@ -60,9 +65,9 @@ impl Default for SimConfig {
             minutes: 10_596.0 / 25.0 / 60.0,
             seed: 2026,
             warmup_s: 120.0,
-            arrivals_per_min: 2.3,
-            departures_per_min: 1.1,
-            walkers_per_min: 8.5,
+            arrivals_per_min: 6.0,
+            departures_per_min: 1.2,
+            walkers_per_min: 5.5,
             spread: 2.2,
         }
     }
@@ -82,6 +87,8 @@ pub struct SimStats {
     pub gave_up: usize,
     /// Agents that were trying to move but standing still at the end (a jam, if many).
     pub stalled_at_end: usize,
+    /// Arrivals due by the end that could not enter because the gate was never clear.
+    pub waiting_at_gate: usize,
 }
 
 /// The name of recording `index` (0-based): DJI_0001, DJI_0002, …
@@ -134,8 +141,10 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
         gave_up: 0,
     };
     let mut stats = SimStats::default();
-    // Some recordings are busier than others, as at different times of day.
-    let busy = (rng.random_range(-1.0..=1.0) * cfg.spread).exp();
+    // Some recordings are busier than others, as at different times of day; the levels are
+    // spread so that every ten consecutive recordings, and every split of them, hold quiet and
+    // busy ones alike.
+    let busy = (busy_level(index, &mut rng) * cfg.spread).exp();
     let cars = busy.powf(0.35);
     park_departing(&mut world, cars * cfg.departures_per_min * horizon / 60.0, horizon, &mut rng);
     let arrivals = poisson_times(cars * cfg.arrivals_per_min, horizon, &mut rng);
@@ -183,18 +192,33 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
         });
     }
     (stats.hard_stops, stats.gave_up) = (world.hard_stops, world.gave_up);
+    stats.waiting_at_gate = arrivals.len() - next_arrival;
     stats.stalled_at_end =
         world.agents.iter().filter(|a| a.active && a.speed == 0.0 && matches!(a.tasks.front(), Some(Task::Follow(..)))).count();
-    let tracks = world
-        .agents
-        .into_iter()
-        .filter_map(|mut a| {
-            // The sign of speed follows the motion, by the rule the DLP reader recovers it with
-            // (a pedestrian stepping back moves backwards).
-            crate::scene::sign_speeds(&mut a.states);
-            Some(Track { agent_type: a.agent_type, size: a.size, first_frame: a.first_frame?, states: a.states })
-        })
-        .collect();
+    let mut noise = StdRng::seed_from_u64(rng.random());
+    let mut obstacles = layout.obstacles;
+    let mut tracks = Vec::new();
+    for a in world.agents {
+        let Some(first_frame) = a.first_frame else {
+            continue;
+        };
+        let truth = Track { agent_type: a.agent_type, size: a.size, first_frame, states: a.states };
+        let seen = tracker::observe(&truth, DT, &mut noise);
+        // As in DLP, a vehicle that never moves while recorded (parked before the recording and
+        // staying, or parked during the warm-up) is an obstacle, not an agent.
+        let parked = truth.states.iter().all(|s| s.speed.abs() <= 0.02) && a.agent_type.class() == crate::scene::Class::Vehicle;
+        if parked {
+            let n = seen.states.len() as f64;
+            let (x, y) = seen.states.iter().fold((0.0, 0.0), |(x, y), s| (x + s.x / n, y + s.y / n));
+            obstacles.push(crate::scene::Obstacle { agent_type: a.agent_type, size: seen.size, x, y, heading: seen.states[0].heading });
+            continue;
+        }
+        // The sign of speed follows the motion, by the rule the DLP reader recovers it with
+        // (a pedestrian stepping back moves backwards).
+        let mut seen = seen;
+        crate::scene::sign_speeds(&mut seen.states);
+        tracks.push(seen);
+    }
     let start_time = format!(
         "2020-{:02}-{:02} {:02}:{:02}:{:02}",
         rng.random_range(6..11),
@@ -208,8 +232,8 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
         start_time,
         frame_times: (0..frames).map(|f| f as f64 * DT).collect(),
         tracks,
-        map: lot::map().with_obstacles(&layout.obstacles),
-        obstacles: layout.obstacles,
+        map: lot::map().with_obstacles(&obstacles),
+        obstacles,
     };
     (recording, stats)
 }
@@ -228,6 +252,15 @@ fn junctions() -> Vec<Junction> {
         rects.push([[76.6 - REACH, y - 3.5 - REACH], [83.8 + REACH, y + 3.5 + REACH]]);
     }
     rects.into_iter().map(Junction::new).collect()
+}
+
+/// Where in [−1, 1] recording `index`'s traffic level lies: within each ten recordings every
+/// tenth of the range once, in an order that gives the two held-out positions of each ten (the
+/// fifth and the tenth) a different tenth in each block of ten.
+fn busy_level(index: usize, rng: &mut impl Rng) -> f64 {
+    let (position, block) = (index % 10, index / 10);
+    let tenth = (position + 3 * block) % 10;
+    (tenth as f64 + rng.random::<f64>()) / 10.0 * 2.0 - 1.0
 }
 
 fn poisson_times(per_min: f64, horizon: f64, rng: &mut impl Rng) -> Vec<f64> {

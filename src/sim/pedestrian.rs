@@ -1,6 +1,8 @@
 //! Pedestrians' walks: from a lot edge or the entrance to a parked car (a driver coming back), from
 //! a car to an edge (a driver who has parked), or across the lot. They walk beside the aisles,
-//! clear of the lanes, cross aisles where their way turns, and keep clear of parked vehicles.
+//! each at their own distance from the lane and weaving a little, cut corners in curves, cross
+//! to and from their car diagonally across the aisle, squeeze out between parked cars from the
+//! driver's door where there is room, and keep clear of parked vehicles.
 
 use super::path::Path;
 use super::roads::offset_right;
@@ -25,6 +27,17 @@ fn in_front(stall: &Stall) -> Point {
     [m[0] - stall.heading_in.cos() * 0.5, m[1] - stall.heading_in.sin() * 0.5]
 }
 
+/// Beside the middle of a stall, where a driver gets in or out between parked cars, when there is
+/// room there (for either door).
+fn at_door(world: &World, stall: &Stall) -> Option<Point> {
+    let (sn, cs) = stall.heading_in.sin_cos();
+    let reach = stall.width / 2.0 + 0.45;
+    [1.0, -1.0].into_iter().map(|side| [stall.center[0] - sn * reach * side, stall.center[1] + cs * reach * side]).find(|p| {
+        let f = rectangle(p[0], p[1], stall.heading_in, 0.7, 0.6);
+        !world.statics.hits(&f) && !world.agents.iter().any(|a| a.active && a.parked && rectangles_overlap(&f, &a.footprint()))
+    })
+}
+
 /// A place's point, its centre-line point and the graph nodes it connects to.
 fn attach(world: &World, place: Place) -> (Point, Point, Vec<usize>) {
     match place {
@@ -42,8 +55,9 @@ pub fn start_of(world: &World, place: Place) -> Point {
     attach(world, place).0
 }
 
-/// A walk from `from` to `to`, or none when the graph does not connect them.
-pub fn plan_walk(world: &World, from: Place, to: Place, rng: &mut impl Rng) -> Option<Path> {
+/// A walk from `from` to `to`, `lateral` metres off the usual footpath line, or none when the
+/// graph does not connect them.
+pub fn plan_walk(world: &World, from: Place, to: Place, lateral: f64, rng: &mut impl Rng) -> Option<Path> {
     let (p0, c0, n0) = attach(world, from);
     let (p1, c1, n1) = attach(world, to);
     let same_edge = matches!((from, to), (Place::Stall(_), Place::Stall(_))) && n0 == n1;
@@ -70,10 +84,61 @@ pub fn plan_walk(world: &World, from: Place, to: Place, rng: &mut impl Rng) -> O
         best?.1
     };
     let west = |a: Point, b: Point| (a[0] - COLUMN_X[0]).abs() < 0.5 && (b[0] - COLUMN_X[0]).abs() < 0.5;
-    let mut points = vec![p0];
-    points.extend(offset_right(&centre, |a, b| if west(a, b) { WALK_OFFSET_WEST } else { WALK_OFFSET }));
-    points.push(p1);
-    Some(Path::through(&keep_clear(world, &densify(&points, 0.4)), 0.3))
+    let line = offset_right(&centre, |a, b| if west(a, b) { WALK_OFFSET_WEST } else { WALK_OFFSET + lateral }.max(1.8));
+    // Corners cut in a curve, and a gentle weave.
+    let smooth = Path::through(&line, rng.random_range(1.0..5.0));
+    let (amplitude, wavelength, phase) = (rng.random_range(0.0..0.2), rng.random_range(12.0..30.0), rng.random_range(0.0..6.3));
+    let mut points: Vec<Point> = sample_every(&smooth, 0.4)
+        .into_iter()
+        .map(|(s, q)| {
+            let w = amplitude * (s / wavelength * std::f64::consts::TAU + phase).sin();
+            [q.x - q.theta.sin() * w, q.y + q.theta.cos() * w]
+        })
+        .collect();
+    // To and from a car: straight across the aisle, leaving or joining the footpath some metres
+    // before it (a diagonal crossing), from the door where there is room.
+    if let Place::Stall(_) = to {
+        cut_towards(&mut points, p1, rng.random_range(3.0..10.0));
+    } else {
+        points.push(p1);
+    }
+    if let Place::Stall(_) = from {
+        points.reverse();
+        cut_towards(&mut points, p0, rng.random_range(3.0..10.0));
+        points.reverse();
+    } else {
+        points.insert(0, p0);
+    }
+    let mut points = keep_clear(world, &densify(&points, 0.4));
+    for (place, front) in [(from, true), (to, false)] {
+        if let Place::Stall(s) = place
+            && let Some(door) = at_door(world, &world.stalls[s])
+        {
+            if front { points.insert(0, door) } else { points.push(door) }
+        }
+    }
+    Some(Path::through(&points, 0.3))
+}
+
+/// Points along `path` every `step` metres, with their arc length.
+fn sample_every(path: &Path, step: f64) -> Vec<(f64, super::path::Pose)> {
+    let n = (path.length() / step).ceil().max(1.0) as usize;
+    (0..=n).map(|k| path.length() * k as f64 / n as f64).map(|s| (s, path.pose(s))).collect()
+}
+
+/// Drops the last points of `points` that lie within `reach` metres of walking before the end,
+/// then heads straight for `target`.
+fn cut_towards(points: &mut Vec<Point>, target: Point, reach: f64) {
+    let mut walked = 0.0;
+    while points.len() > 2 {
+        let n = points.len();
+        walked += crate::scene::geometry::distance(points[n - 1], points[n - 2]);
+        if walked > reach {
+            break;
+        }
+        points.pop();
+    }
+    points.push(target);
 }
 
 fn densify(points: &[Point], step: f64) -> Vec<Point> {

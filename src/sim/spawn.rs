@@ -6,6 +6,7 @@ use super::SimStats;
 use super::layout;
 use super::path::Pose;
 use super::pedestrian::{self, Place};
+use super::style::Style;
 use super::vehicle;
 use super::world::{Agent, Event, Role, Task, World};
 use crate::scene::AgentType;
@@ -30,7 +31,7 @@ pub fn park_departing(world: &mut World, count: f64, horizon: f64, rng: &mut imp
             Task::Wait(rng.random_range(2.0..5.0)),
             Task::Depart(0),
         ];
-        let mut agent = Agent::new(Role::Vehicle, agent_type, size, pose, rng.random_range(2.5..4.5), tasks);
+        let mut agent = Agent::new(Role::Vehicle, agent_type, size, pose, Style::vehicle(rng), tasks);
         (agent.stall, agent.parked) = (Some(s), true);
         world.stall_taken[s] = true;
         world.agents.push(agent);
@@ -42,7 +43,7 @@ pub fn gate_clear(world: &World) -> bool {
     let gate = world.roads.points[world.roads.gate];
     let lane = [gate[0] - vehicle::LANE_OFFSET, gate[1] - 2.0];
     world.agents.iter().filter(|a| a.active).all(|a| {
-        let reach = if a.role == Role::Vehicle { 8.0 } else { 3.5 };
+        let reach = if a.role == Role::Vehicle { 5.5 } else { 1.5 };
         (a.x - lane[0]).hypot(a.y - lane[1]) > reach
     })
 }
@@ -52,17 +53,19 @@ pub fn spawn_arrival(world: &mut World, rng: &mut impl Rng) -> bool {
     let start = vehicle::Start { point: world.roads.points[gate], next: gate, edge: None };
     let probe = &world.stalls[0];
     let (agent_type, size) = layout::vehicle_type_and_size(probe, rng);
-    let Some((stall, tasks)) = vehicle::plan_arrival(world, &start, size, rng) else {
+    let style = Style::vehicle(rng);
+    let Some(plan) = vehicle::plan_arrival(world, &start, size, style.lateral, true, rng) else {
         return false;
     };
-    let Some(Task::Follow(lane, _)) = tasks.first() else {
+    let Some(Task::Follow(lane, _) | Task::Exit(lane)) = plan.tasks.first() else {
         return false;
     };
     let p = lane.pose(0.0);
-    let mut agent =
-        Agent::new(Role::Vehicle, agent_type, size, Pose { theta: lane.heading(0.0), ..p }, rng.random_range(2.5..4.5), tasks);
-    agent.stall = Some(stall);
-    world.stall_taken[stall] = true;
+    let mut agent = Agent::new(Role::Vehicle, agent_type, size, Pose { theta: lane.heading(0.0), ..p }, style, plan.tasks);
+    agent.stall = plan.stall;
+    if let Some(stall) = plan.stall {
+        world.stall_taken[stall] = true;
+    }
     world.agents.push(agent);
     true
 }
@@ -82,32 +85,55 @@ pub enum Spawned {
     Never,
 }
 
-/// Places the pedestrian of `w` (pausing once on the way now and then) when its start is free.
+/// The share of walks made by a small group (two or three people side by side).
+const GROUPS: f64 = 0.22;
+
+/// Places the pedestrian of `w` (pausing once on the way now and then, and sometimes with one or
+/// two companions) when its start is free.
 pub fn spawn_walker(world: &mut World, w: &Walk, rng: &mut impl Rng) -> Spawned {
     let side = rng.random_range(0.45..0.6);
     let start = pedestrian::start_of(world, w.from);
-    if !world.clear_for(&crate::scene::geometry::rectangle(start[0], start[1], 0.0, side, side), 0.3) {
+    if !world.clear_for(&crate::scene::geometry::rectangle(start[0], start[1], 0.0, side, side), 0.1) {
         return Spawned::NotYet;
     }
-    let Some(walk) = pedestrian::plan_walk(world, w.from, w.to, rng) else {
+    let style = Style::pedestrian(rng);
+    let Some(walk) = pedestrian::plan_walk(world, w.from, w.to, style.lateral, rng) else {
         return Spawned::Never;
     };
-    let speed = rng.random_range(1.0..1.5);
+    let p = walk.pose(0.0);
+    if !world.clear_for(&crate::scene::geometry::rectangle(p.x, p.y, 0.0, side, side), 0.1) {
+        return Spawned::NotYet;
+    }
     let mut tasks = Vec::new();
-    if rng.random::<f64>() < 0.25 && walk.length() > 6.0 {
+    if rng.random::<f64>() < 0.3 && walk.length() > 6.0 {
         let at = rng.random_range(2.0..walk.length() - 2.0);
         tasks.extend([
-            Task::Follow(walk.head(at), speed),
-            Task::Wait(rng.random_range(1.5..6.0)),
-            Task::Follow(walk.tail(at), speed),
+            Task::Follow(walk.head(at), f64::INFINITY),
+            Task::Wait(rng.random_range(1.5..8.0)),
+            Task::Follow(walk.tail(at), f64::INFINITY),
         ]);
     } else {
-        tasks.push(Task::Follow(walk.clone(), speed));
+        tasks.push(Task::Follow(walk.clone(), f64::INFINITY));
+    }
+    // Companions walk the same way at the same pace, beside the first, and do not tell the car.
+    let companions = if rng.random::<f64>() < GROUPS { rng.random_range(1..=2) } else { 0 };
+    for k in 0..companions {
+        let shift = if k == 0 { 0.75 } else { -0.75 };
+        let (sn, cs) = p.theta.sin_cos();
+        let at = Pose { x: p.x - sn * shift, y: p.y + cs * shift, theta: p.theta };
+        let body = crate::scene::geometry::rectangle(at.x, at.y, at.theta, side, side);
+        if !world.clear_for(&body, 0.05) || world.statics.hits(&body) {
+            continue;
+        }
+        let mut own = tasks.clone();
+        own.push(Task::Leave);
+        let mut agent = Agent::new(Role::Pedestrian, AgentType::Pedestrian, [side, side], at, style.clone(), own);
+        (agent.offset, agent.home) = (shift, shift);
+        world.agents.push(agent);
     }
     tasks.extend(w.car.map(Task::Notify));
     tasks.push(Task::Leave);
-    let p = walk.pose(0.0);
-    world.agents.push(Agent::new(Role::Pedestrian, AgentType::Pedestrian, [side, side], p, speed, tasks));
+    world.agents.push(Agent::new(Role::Pedestrian, AgentType::Pedestrian, [side, side], p, style, tasks));
     Spawned::Yes
 }
 
@@ -147,18 +173,29 @@ pub fn handle(world: &mut World, event: Event, stats: &mut SimStats, waiting: &m
             Some(s) => waiting.push(Walk { from: Place::Node(driver_exit(world, s, rng)), to: Place::Stall(s), car: Some(car) }),
             None => world.agents[car].tasks.retain(|t| !matches!(t, Task::WaitForDriver)),
         },
+        Event::Replan { car } if world.agents[car].stall.is_none() && rng.random::<f64>() < vehicle::GIVE_UP_SEARCH => {
+            match vehicle::plan_exit(world, car, rng) {
+                Some(tasks) => world.agents[car].tasks = tasks.into(),
+                None => world.agents[car].tasks.extend([Task::Wait(2.0), Task::Replan]),
+            }
+        }
         Event::Replan { car } => {
-            let plan =
-                vehicle::start_of(world, car).and_then(|start| vehicle::plan_arrival(world, &start, world.agents[car].size, rng));
+            let (size, lateral) = (world.agents[car].size, world.agents[car].style.lateral);
+            let plan = vehicle::start_of(world, car).and_then(|start| vehicle::plan_arrival(world, &start, size, lateral, false, rng));
             match plan {
-                Some((stall, tasks)) => {
-                    if let Some(old) = world.agents[car].stall.replace(stall) {
+                Some(plan) => {
+                    if let Some(old) = std::mem::replace(&mut world.agents[car].stall, plan.stall) {
                         world.stall_taken[old] = false;
                     }
-                    world.stall_taken[stall] = true;
-                    world.agents[car].tasks = tasks.into();
+                    if let Some(stall) = plan.stall {
+                        world.stall_taken[stall] = true;
+                    }
+                    world.agents[car].tasks = plan.tasks.into();
                 }
-                None => world.agents[car].tasks.extend([Task::Wait(5.0), Task::Replan]),
+                None => match (world.agents[car].stall, vehicle::plan_exit(world, car, rng)) {
+                    (None, Some(tasks)) => world.agents[car].tasks = tasks.into(),
+                    _ => world.agents[car].tasks.extend([Task::Wait(5.0), Task::Replan]),
+                },
             }
         }
         Event::Depart { car, tries } => match vehicle::plan_departure(world, car, rng) {

@@ -1,7 +1,10 @@
-//! Vehicles' plans: which free stall to take, the route to it along the right-hand lane, how to
-//! park (forward in, or past the stall and reverse in) and how to leave (reverse out, or drive out
-//! forwards) towards the exit. Every path is built from pieces no tighter than [`MIN_RADIUS`] and
-//! is checked against parked vehicles and curbs before it is taken.
+//! Vehicles' plans: which free stall to take, the route to it along the right-hand lane (at the
+//! driver's own offset from the centre), how to park (forward in, or past the stall and reverse
+//! in, sometimes in several moves: stop short, pull forward, reverse again) and how to leave
+//! (reverse out, or drive out forwards, either way along the aisle) towards the exit. Some
+//! drivers search: they head for a stall that turns out to be taken, stop beside it, and give up
+//! on it for another. Every path is built from pieces no tighter than [`MIN_RADIUS`] and is
+//! checked against parked vehicles and curbs before it is taken.
 
 use super::path::{Path, Piece, Pose};
 use super::roads::{OnEdge, has_u_turn, offset_right};
@@ -13,8 +16,16 @@ use rand::Rng;
 use rand::seq::SliceRandom;
 use std::f64::consts::{FRAC_PI_2, PI};
 
-/// Lanes run this far right of the aisle centre lines.
+/// Lanes run about this far right of the aisle centre lines (each driver keeps their own offset).
 pub const LANE_OFFSET: f64 = 1.4;
+/// The share of arrivals who first head for a stall that turns out to be taken; of drivers
+/// planning again, the share who search once more.
+const SEARCH_FIRST: f64 = 0.6;
+const SEARCH_AGAIN: f64 = 0.25;
+/// The share of searching drivers who give up on the lot and drive out.
+pub const GIVE_UP_SEARCH: f64 = 0.4;
+/// The share of reversing-in manoeuvres made in several moves.
+const MULTI_POINT: f64 = 0.45;
 /// Tight enough that a right turn clears the corner stalls of the blocks.
 const CORNER_RADIUS: f64 = 4.6;
 /// The tightest turn of the footprint centre: about a 35° steering angle on a 2.9 m wheelbase.
@@ -22,19 +33,19 @@ pub const MIN_RADIUS: f64 = 4.2;
 const RADII: [f64; 3] = [4.4, 5.3, 6.3];
 
 /// A route's centre line turned into the right-hand lane, if it is drivable.
-fn lane_path(centre: &[Point]) -> Option<Path> {
+fn lane_path(centre: &[Point], lateral: f64) -> Option<Path> {
     if has_u_turn(centre) {
         return None;
     }
-    let path = Path::through(&offset_right(centre, |_, _| LANE_OFFSET), CORNER_RADIUS);
+    let path = Path::through(&offset_right(centre, |_, _| lateral), CORNER_RADIUS);
     (path.max_curvature(0.0, path.length()) <= 1.0 / MIN_RADIUS + 1e-9).then_some(path)
 }
 
 /// Parking in `stall` when coming along its aisle heading `phi` (0 east, π west): the centre-line
 /// point beside which the manoeuvre starts, and the manoeuvre's path from the lane into the stall.
-fn manoeuvre(stall: &Stall, phi: f64, radius: f64, reverse_in: bool) -> Option<(Point, Path)> {
+fn manoeuvre(stall: &Stall, phi: f64, radius: f64, reverse_in: bool, lateral: f64) -> Option<(Point, Path)> {
     let dir = phi.cos();
-    let lane_y = AISLE_Y[stall.aisle] - LANE_OFFSET * dir;
+    let lane_y = AISLE_Y[stall.aisle] - lateral * dir;
     let lateral = stall.center[1] - lane_y;
     let side = (lateral * dir).signum();
     let straight = lateral.abs() - radius;
@@ -94,19 +105,28 @@ fn centre_line(world: &World, from: &Start, edge: OnEdge, to: Point, phi: f64, r
     Some(centre)
 }
 
-/// Tasks that take a vehicle of `size` from `from` into a free stall, and that stall.
-pub fn plan_arrival(world: &World, from: &Start, size: [f64; 2], rng: &mut impl Rng) -> Option<(usize, Vec<Task>)> {
-    let mut free: Vec<usize> = (0..world.stalls.len()).filter(|&s| !world.stall_taken[s]).collect();
-    free.shuffle(rng);
+/// A plan for an arriving (or re-planning) vehicle: its tasks, and the stall it takes (none while
+/// it searches: it is heading for a stall it will find taken).
+pub struct Arrival {
+    pub stall: Option<usize>,
+    pub tasks: Vec<Task>,
+}
+
+/// Tasks that take a vehicle of `size`, driving `lateral` metres right of the aisle centres, from
+/// `from` into a free stall; `first` tells an arrival at the gate from a driver planning again.
+pub fn plan_arrival(world: &World, from: &Start, size: [f64; 2], lateral: f64, first: bool, rng: &mut impl Rng) -> Option<Arrival> {
+    let search = rng.random::<f64>() < if first { SEARCH_FIRST } else { SEARCH_AGAIN };
+    let mut stalls: Vec<usize> = (0..world.stalls.len()).filter(|&s| world.stall_taken[s] == search).collect();
+    stalls.shuffle(rng);
     let reverse_first = rng.random::<f64>() < 0.3;
-    for &stall_index in free.iter().take(12) {
+    for &stall_index in stalls.iter().take(12) {
         let stall = &world.stalls[stall_index];
         let mut options: Vec<(f64, f64, bool)> =
             [0.0, PI].iter().flat_map(|&phi| RADII.iter().flat_map(move |&r| [(phi, r, false), (phi, r, true)])).collect();
         options.shuffle(rng);
         options.sort_by_key(|o| o.2 != reverse_first);
         for (phi, radius, reverse_in) in options {
-            let Some((point, path)) = manoeuvre(stall, phi, radius, reverse_in) else {
+            let Some((point, path)) = manoeuvre(stall, phi, radius, reverse_in, lateral) else {
                 continue;
             };
             if !(crate::lot::COLUMN_X[0]..=crate::lot::SIZE[0]).contains(&point[0]) {
@@ -116,34 +136,56 @@ pub fn plan_arrival(world: &World, from: &Start, size: [f64; 2], rng: &mut impl 
             let Some(centre) = centre_line(world, from, edge, point, phi, rng) else {
                 continue;
             };
-            let Some(lane) = lane_path(&centre) else {
+            let Some(lane) = lane_path(&centre, lateral) else {
                 continue;
             };
             let zone = zone_of(&path, size);
+            // A searching driver never makes the manoeuvre, so only the way there must be clear.
             if world.in_junction(&zone)
-                || world.parked_in_the_way(usize::MAX, &path, grow(size))
+                || (!search && world.parked_in_the_way(usize::MAX, &path, grow(size)))
                 || world.parked_in_the_way(usize::MAX, &lane, size)
             {
                 continue;
             }
+            if search {
+                // Drives up to the taken stall, sees it taken and plans again from there without
+                // stopping (a stop in the lane would hold up everyone behind).
+                return Some(Arrival { stall: None, tasks: vec![Task::Exit(lane), Task::Replan] });
+            }
             let mut tasks = vec![
                 Task::Follow(lane, f64::INFINITY),
-                Task::Manoeuvre { zone, paths: vec![path], leaving: false },
+                Task::Manoeuvre { zone, paths: moves(path, radius, reverse_in, rng), leaving: false },
                 Task::SetParked(true),
                 Task::Wait(rng.random_range(2.0..6.0)),
                 Task::DriverGetsOut,
             ];
             // Some drivers are back soon; the others stay to the end of the recording.
-            if rng.random::<f64>() < 0.15 {
-                tasks.extend([Task::Wait(rng.random_range(40.0..160.0)), Task::CallDriver, Task::WaitForDriver]);
+            if rng.random::<f64>() < 0.6 {
+                tasks.extend([Task::Wait(rng.random_range(30.0..150.0)), Task::CallDriver, Task::WaitForDriver]);
                 tasks.extend([Task::Wait(rng.random_range(2.0..5.0)), Task::Depart(0)]);
             } else {
                 tasks.push(Task::Wait(f64::INFINITY));
             }
-            return Some((stall_index, tasks));
+            return Some(Arrival { stall: Some(stall_index), tasks });
         }
     }
     None
+}
+
+/// The moves of a parking manoeuvre along `path` (a quarter arc of `radius`, then straight). A
+/// driver reversing in sometimes stops short at the end of the arc, pulls forward a little and
+/// reverses again: the same curve, driven in three moves.
+fn moves(path: Path, radius: f64, reverse_in: bool, rng: &mut impl Rng) -> Vec<Path> {
+    let arc = radius * FRAC_PI_2;
+    let straight = path.length() - arc;
+    if !reverse_in || straight < 0.8 || rng.random::<f64>() >= MULTI_POINT {
+        return vec![path];
+    }
+    let stop = arc + rng.random_range(0.0..0.6) * straight;
+    let back = rng.random_range(0.8..2.0f64).min(stop - 0.5);
+    let first = path.head(stop);
+    let forward = first.tail(stop - back).reversed();
+    vec![first, forward, path.tail(stop - back)]
 }
 
 /// A little margin around a body for manoeuvre checks.
@@ -157,10 +199,11 @@ pub fn plan_departure(world: &World, car: usize, rng: &mut impl Rng) -> Option<V
     let stall = &world.stalls[agent.stall?];
     let forward_parked = (agent.heading - stall.heading_in).cos() > 0.0;
     let mut best: Option<(f64, Vec<Task>)> = None;
+    let lateral = agent.style.lateral;
     for phi in [0.0, PI] {
         for radius in RADII {
             // Leaving retraces a parking manoeuvre made in the direction of departure.
-            let Some((point, path)) = manoeuvre(stall, phi, radius, !forward_parked) else {
+            let Some((point, path)) = manoeuvre(stall, phi, radius, !forward_parked, lateral) else {
                 continue;
             };
             let out = path.reversed();
@@ -173,13 +216,14 @@ pub fn plan_departure(world: &World, car: usize, rng: &mut impl Rng) -> Option<V
             let route = world.roads.route(ahead, world.roads.gate, false, 0.4, rng);
             let mut centre = vec![point];
             centre.extend(route.iter().map(|&n| world.roads.points[n]));
-            let Some(lane) = lane_path(&centre) else {
+            let Some(lane) = lane_path(&centre, lateral) else {
                 continue;
             };
             if route.is_empty() || world.parked_in_the_way(car, &lane, agent.size) {
                 continue;
             }
-            let cost = lane.length() * rng.random_range(1.0..1.3);
+            // Drivers differ in which way they pull out, not only the nearest to the exit.
+            let cost = lane.length() * rng.random_range(1.0..2.0);
             if best.as_ref().is_none_or(|(c, _)| cost < *c) {
                 let tasks = vec![Task::Manoeuvre { zone, paths: vec![out], leaving: true }, Task::Exit(lane), Task::Leave];
                 best = Some((cost, tasks));
@@ -189,10 +233,24 @@ pub fn plan_departure(world: &World, car: usize, rng: &mut impl Rng) -> Option<V
     best.map(|(_, tasks)| tasks)
 }
 
-/// Where vehicle `car` stands on the graph, to plan again from there.
+/// Tasks that take vehicle `car`, standing in an aisle, out of the lot: a driver who gives up
+/// searching.
+pub fn plan_exit(world: &World, car: usize, rng: &mut impl Rng) -> Option<Vec<Task>> {
+    let start = start_of(world, car)?;
+    let route = world.roads.route(start.next, world.roads.gate, false, 0.4, rng);
+    if route.is_empty() {
+        return None;
+    }
+    let mut centre = vec![start.point];
+    centre.extend(route.iter().map(|&n| world.roads.points[n]));
+    let lane = lane_path(&centre, world.agents[car].style.lateral)?;
+    (!world.parked_in_the_way(car, &lane, world.agents[car].size)).then(|| vec![Task::Exit(lane), Task::Leave])
+}
+
+/// Where vehicle `car` stands on the graph (on the aisle nearest to it), to plan again from there.
 pub fn start_of(world: &World, car: usize) -> Option<Start> {
     let a = &world.agents[car];
-    let aisle = world.stalls[a.stall?].aisle;
+    let aisle = (0..AISLE_Y.len()).min_by(|&p, &q| (AISLE_Y[p] - a.y).abs().total_cmp(&(AISLE_Y[q] - a.y).abs()))?;
     let point = [a.x, AISLE_Y[aisle]];
     let edge = world.roads.aisle_edge(aisle, a.x.clamp(crate::lot::COLUMN_X[0], crate::lot::AISLE_EAST_END));
     let next = if a.heading.cos() > 0.0 { edge.b } else { edge.a };

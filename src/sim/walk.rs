@@ -1,6 +1,8 @@
-//! How a pedestrian moves along its walk each frame: it waits for vehicles about to pass and for
-//! parking manoeuvres, never steps where a vehicle could no longer stop, steps around whoever
-//! stands in its way (to the right first, as people do), and after standing a while steps back.
+//! How a pedestrian moves along its walk each frame: at its own drifting pace, speeding up and
+//! slowing down gradually (so pauses start and end smoothly), it waits for vehicles about to pass
+//! and for parking manoeuvres, never steps where a vehicle could no longer stop, steps around
+//! whoever stands in its way (to the right first, as people do), and after standing a while
+//! steps back.
 
 use super::path::{Path, near};
 use super::statics::bounds;
@@ -45,10 +47,15 @@ impl World<'_> {
             self.stand(i);
             return true;
         }
-        let v_new = (self.agents[i].v + 2.0 * DT).min(speed);
+        let (v, home) = (self.agents[i].v, self.agents[i].home);
+        let style = &mut self.agents[i].style;
+        let (accel, brake) = (style.accel, style.brake);
+        // Slows down towards the end of the walk (a pause, a car, an exit), not within a frame.
+        let target = speed.min(style.desired(DT, true)).min((2.0 * brake * (path.length() - s)).sqrt().max(0.2));
+        let v_new = if target > v { (v + accel * DT).min(target) } else { (v - 2.0 * brake * DT).max(target) };
         let s_new = (s + v_new * DT).min(path.length());
-        let toward_path = if offset.abs() < 0.03 { 0.0 } else { offset - 0.03 * offset.signum() };
-        let side = if offset == 0.0 { -1.0 } else { offset.signum() };
+        let toward_path = if (offset - home).abs() < 0.03 { home } else { offset - 0.03 * (offset - home).signum() };
+        let side = if offset == home { -1.0 } else { (offset - home).signum() };
         let back = if self.agents[i].stuck > 2.0 { (s - 0.04).max(0.0) } else { s };
         let candidates =
             [(s_new, toward_path), (s_new, offset), (s, offset + 0.05 * side), (s, offset - 0.05 * side), (back, offset)];

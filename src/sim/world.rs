@@ -12,6 +12,7 @@ use super::junction::Junction;
 use super::path::{Path, Pose, near};
 use super::roads::Roads;
 use super::statics::{Statics, bounds};
+use super::style::Style;
 use crate::lot::Stall;
 use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
 use crate::scene::{AgentType, State};
@@ -74,9 +75,11 @@ pub struct Agent {
     /// Distance travelled along the current path, and the speed along it (≥ 0).
     pub s: f64,
     pub v: f64,
-    pub cruise: f64,
-    /// Pedestrians: sideways shift from their path while stepping around something.
+    pub style: Style,
+    /// Pedestrians: sideways shift from their path while stepping around something, and the
+    /// shift they come back to (beside a companion in a group).
     pub offset: f64,
+    pub home: f64,
     /// Seconds spent unable to move along the current path.
     pub stuck: f64,
     /// A moving vehicle's footprints along its path over the next 1.5 s, and how many of them
@@ -93,7 +96,7 @@ pub struct Agent {
 }
 
 impl Agent {
-    pub fn new(role: Role, agent_type: AgentType, size: [f64; 2], pose: Pose, cruise: f64, tasks: Vec<Task>) -> Agent {
+    pub fn new(role: Role, agent_type: AgentType, size: [f64; 2], pose: Pose, style: Style, tasks: Vec<Task>) -> Agent {
         Agent {
             agent_type,
             size,
@@ -106,8 +109,9 @@ impl Agent {
             tasks: tasks.into(),
             s: 0.0,
             v: 0.0,
-            cruise,
+            style,
             offset: 0.0,
+            home: 0.0,
             stuck: 0.0,
             claim: Vec::new(),
             claim_stop: 0,

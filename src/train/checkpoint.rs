@@ -21,6 +21,9 @@ pub struct Provenance {
     pub data_hash: String,
     pub train_recordings: Vec<String>,
     pub val_recordings: Vec<String>,
+    /// Reserved: never read by training. Absent in models made before there was a test split.
+    #[serde(default)]
+    pub test_recordings: Vec<String>,
 }
 
 /// How far training got: the stage (1 denoiser, 2 initializer) and the epochs done in it.

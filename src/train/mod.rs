@@ -178,6 +178,7 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
             data_hash: hash.to_string(),
             train_recordings: set.split.train.clone(),
             val_recordings: set.split.val.clone(),
+            test_recordings: set.split.test.clone(),
         },
         progress: Progress { stage: 1, epochs_done: 0, seconds: 0.0 },
         history: Vec::new(),
