@@ -43,3 +43,13 @@ pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
 pub fn create_file(path: &Path) -> Result<std::io::BufWriter<std::fs::File>> {
     std::fs::File::create(path).map(std::io::BufWriter::new).map_err(|e| Error::io(path, e))
 }
+
+/// Writes `bytes` to `path` through a temporary file beside it, renamed into place when complete:
+/// a kill at any moment leaves the old file or the new one, never a part.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".partial");
+    let tmp = std::path::PathBuf::from(tmp);
+    std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}

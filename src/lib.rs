@@ -7,6 +7,7 @@ pub mod api;
 pub mod baselines;
 pub mod error;
 pub mod eval;
+pub mod data;
 pub mod formats;
 pub mod lot;
 pub mod model;

@@ -6,7 +6,8 @@ use parkdiffusion::scene::{Class, Recording};
 use parkdiffusion::sim::{SimConfig, simulate_recording};
 
 fn config(seed: u64) -> SimConfig {
-    SimConfig { recordings: 30, minutes: 1.5, warmup_s: 90.0, seed, ..SimConfig::default() }
+    // The exact states: these tests check the behaviour, not the tracker that records it.
+    SimConfig { recordings: 30, minutes: 1.5, warmup_s: 90.0, seed, tracker_noise: false, ..SimConfig::default() }
 }
 
 #[test]

@@ -3,8 +3,8 @@
 //! epoch of each stage. Prints figures (and JSON with `--json`); asserts nothing, machines are
 //! noisy.
 
-use super::data::load_samples;
-use super::source::Source;
+use super::data::samples_of;
+use parkdiffusion::data::Source;
 use candle_core::{DType, Device};
 use candle_nn::{VarBuilder, VarMap};
 use parkdiffusion::model::batch::Batch;
@@ -47,7 +47,7 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 }
 
 pub fn run(model: Option<PathBuf>, source: &Source, samples: Option<PathBuf>, json: Option<PathBuf>) -> Result<()> {
-    let (set, _) = load_samples(source, samples)?;
+    let (set, _) = samples_of(source, samples, parkdiffusion::sample::SplitName::All)?;
     let varmap = VarMap::new();
     let (m, name, parameters, training) = match &model {
         Some(dir) => {

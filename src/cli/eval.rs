@@ -1,8 +1,8 @@
 //! `parkdiffusion eval`: scores predictors on a split and prints the paper's tables; `--json`
 //! writes the same figures, `--dump` one line per scored agent.
 
-use super::data::load_samples;
-use super::source::Source;
+use super::data::samples_of;
+use parkdiffusion::data::Source;
 use parkdiffusion::baselines::{ConstantVelocity, Ekf};
 use parkdiffusion::eval::report::{Report, markdown, predictor_report};
 use parkdiffusion::eval::{Scope, evaluate_some};
@@ -62,7 +62,7 @@ pub fn run(
     let loaded = model.as_deref().map(load_model).transpose()?;
     let model = loaded.as_ref().map(|(m, _)| m);
     let predictors = names.iter().map(|n| predictor(n, model, &how)).collect::<Result<Vec<_>>>()?;
-    let (set, hash) = load_samples(source, samples)?;
+    let (set, hash) = samples_of(source, samples, scope.split)?;
     let mut dump_file = dump.as_ref().map(|p| parkdiffusion::error::create_file(p)).transpose()?;
     let mut reports = Vec::new();
     let mut count = 0;

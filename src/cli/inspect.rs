@@ -1,7 +1,7 @@
 //! `parkdiffusion inspect`: what a reader found — recordings, frames, duration, agents per type,
 //! obstacles, soft / hard polylines — and every record it left out or reinterpreted, with why.
 
-use super::source::Source;
+use parkdiffusion::data::Source;
 use parkdiffusion::scene::{AgentType, Constraint};
 use parkdiffusion::{Error, Result};
 use serde::Serialize;

@@ -4,7 +4,7 @@
 //! concurrent keep-alive clients, and prints p50 / p95 / p99 latency, requests per second, errors and the server's RSS. Prints
 //! figures (and JSON with `--json`); asserts nothing.
 
-use super::data::load_split;
+use super::data::samples_of;
 use parkdiffusion::sample::{Sample, SampleSet, SplitName};
 use parkdiffusion::{Error, Result};
 use serde::Serialize;
@@ -113,7 +113,7 @@ fn rss_mb(pid: u32) -> Option<f64> {
 }
 
 pub fn run(model: PathBuf, agents: usize, seconds: f64, json_out: Option<PathBuf>) -> Result<()> {
-    let (set, _) = load_split(&Default::default(), None, SplitName::All)?;
+    let (set, _) = samples_of(&Default::default(), None, SplitName::Val)?;
     let sample = set
         .samples
         .iter()

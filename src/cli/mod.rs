@@ -9,7 +9,6 @@ mod load;
 mod report;
 mod samples;
 mod serve;
-mod source;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -46,7 +45,7 @@ enum Command {
         /// The data (or give it with --data).
         dir: Option<PathBuf>,
         #[command(flatten)]
-        source: source::Source,
+        source: parkdiffusion::data::Source,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
@@ -54,7 +53,7 @@ enum Command {
     /// Build the paper's ego-centric samples and cache them in a binary file.
     Samples {
         #[command(flatten)]
-        source: source::Source,
+        source: parkdiffusion::data::Source,
         #[arg(long)]
         out: PathBuf,
         /// Also write the figures as JSON.
@@ -64,7 +63,7 @@ enum Command {
     /// Train ParkDiffusion (two stages) and write a checkpoint directory.
     Train {
         #[command(flatten)]
-        source: source::Source,
+        source: parkdiffusion::data::Source,
         /// A sample cache written by `samples` (instead of --data).
         #[arg(long, conflicts_with = "data")]
         samples: Option<PathBuf>,
@@ -83,7 +82,7 @@ enum Command {
         #[arg(long)]
         model: Option<PathBuf>,
         #[command(flatten)]
-        source: source::Source,
+        source: parkdiffusion::data::Source,
         #[arg(long, conflicts_with = "data")]
         samples: Option<PathBuf>,
         #[arg(long)]
@@ -110,7 +109,7 @@ enum Command {
         #[arg(long, default_value = "models/parkdiffusion-sim")]
         model: PathBuf,
         #[command(flatten)]
-        source: source::Source,
+        source: parkdiffusion::data::Source,
         /// A JSON file naming several models and datasets to serve at once (instead of --model
         /// and the data flags): {"models": [{"name", "dir"}], "datasets": [{"name", "model", "source": {…}}]}.
         #[arg(long)]
@@ -167,7 +166,7 @@ enum Command {
         #[arg(long)]
         steps: Option<usize>,
         #[command(flatten)]
-        source: source::Source,
+        source: parkdiffusion::data::Source,
         /// A sample cache written by `samples` (instead of --data).
         #[arg(long, conflicts_with = "data")]
         samples: Option<PathBuf>,

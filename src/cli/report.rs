@@ -1,7 +1,7 @@
 //! `parkdiffusion report`: scores a trained model against the baselines, under context masking,
 //! and beside its ablation models, and writes `report.json` and `report.md` into its directory.
 
-use super::data::load_samples;
+use super::data::samples_of;
 use parkdiffusion::eval::model_report::{Trained, build, find_config, report_markdown};
 use parkdiffusion::train::checkpoint::load_model;
 use parkdiffusion::{Error, Result};
@@ -23,7 +23,7 @@ fn train_command(t: &Trained, configs: &Path, samples_arg: &str) -> String {
 pub fn run(model: &Path, ablations: &[PathBuf], configs: &Path, samples: Option<PathBuf>) -> Result<()> {
     let main = trained(model)?;
     let ablations = ablations.iter().map(|d| trained(d)).collect::<Result<Vec<_>>>()?;
-    let (set, hash) = load_samples(&Default::default(), samples.clone())?;
+    let (set, hash) = samples_of(&Default::default(), samples.clone(), parkdiffusion::sample::SplitName::All)?;
     let samples_arg = samples.as_ref().map_or(String::new(), |s| format!(" --samples {}", s.display()));
     let mut reproduce: Vec<String> =
         std::iter::once(&main).chain(&ablations).map(|t| train_command(t, configs, &samples_arg)).collect();

@@ -3,7 +3,7 @@
 //! agent-count mix in each split, the share of scored agents standing still, and the EKF on the
 //! validation split against the paper's EKF on real DLP (Table I, ± 25 %).
 
-use super::source::Source;
+use parkdiffusion::data::Source;
 use parkdiffusion::baselines::Ekf;
 use parkdiffusion::eval::{Group, evaluate};
 use parkdiffusion::sample::{BUCKETS, SampleSet, Split, SplitName, bucket_label, bucket_of, build_set, write_cache};

@@ -3,8 +3,8 @@
 //! each from a `--datasets` file), and
 //! `parkdiffusion openapi`: the API's OpenAPI document.
 
-use super::data::{DEFAULT_DATA, load_with};
-use super::source::Source;
+use parkdiffusion::data::builtin::DEFAULT_DATA;
+use parkdiffusion::data::{Source, load_samples};
 use parkdiffusion::api::{AppState, Dataset, Loaded, ServedModel, ServerConfig};
 use parkdiffusion::sample::SplitName;
 use parkdiffusion::train::checkpoint::{load_model, parameter_count};
@@ -110,7 +110,7 @@ pub fn serve(args: ServeArgs) -> Result<()> {
         tokio::task::spawn_blocking(move || {
             let load = |d: DatasetEntry| -> Result<Arc<Dataset>> {
                 let model = models.iter().find(|m| m.name == d.model).expect("checked by plan");
-                let (set, hash) = load_with(&d.source, model.checkpoint.model.sample.clone(), split)?;
+                let (set, hash) = load_samples(&d.source, &model.checkpoint.model.sample, split)?;
                 let format = d.source.format.name().to_string();
                 Ok(Arc::new(Dataset { name: d.name, format, model: d.model, set: Arc::new(set), hash }))
             };

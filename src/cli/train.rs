@@ -1,14 +1,17 @@
 //! `parkdiffusion train`: the two training stages into a checkpoint directory.
 
-use super::data::load_samples;
-use super::source::Source;
+use super::data::samples_of;
+use parkdiffusion::sample::SplitName;
+use parkdiffusion::data::Source;
 use parkdiffusion::Result;
 use parkdiffusion::train::{TrainConfig, train};
 use std::path::{Path, PathBuf};
 
 pub fn run(source: &Source, samples: Option<PathBuf>, out: &Path, config: Option<&Path>, resume: bool) -> Result<()> {
     let cfg: TrainConfig = config.map(parkdiffusion::error::read_json).transpose()?.unwrap_or_default();
-    let (set, hash) = load_samples(source, samples)?;
+    // The test split stays out of memory: no training step, early stop or epoch count reads it.
+    let (set, hash) = samples_of(source, samples, SplitName::All)?;
+    let set = set.without(SplitName::Test);
     let checkpoint = train(&set, &hash, &cfg, out, resume)?;
     println!(
         "trained {} in {:.0} s; checkpoint in {} (config.json, model.safetensors)",

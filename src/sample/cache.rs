@@ -83,7 +83,7 @@ pub fn write_cache(path: &Path, set: &SampleSet) -> Result<String> {
     out.extend_from_slice(hash.as_bytes());
     out.extend_from_slice(&(body.len() as u64).to_le_bytes());
     out.extend_from_slice(&body);
-    std::fs::write(path, out).map_err(|e| Error::io(path, e))?;
+    crate::error::write_atomic(path, &out)?;
     Ok(hash)
 }
 

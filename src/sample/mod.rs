@@ -198,6 +198,13 @@ impl SampleSet {
         self
     }
 
+    /// The set without the samples of one split.
+    pub fn without(mut self, which: SplitName) -> SampleSet {
+        let (split, recordings) = (&self.split, &self.recordings);
+        self.samples.retain(|s| !split.contains(which, &recordings[s.recording as usize].name));
+        self
+    }
+
     /// The samples of one split.
     pub fn of_split(&self, which: SplitName) -> impl Iterator<Item = &Sample> {
         self.samples.iter().filter(move |s| self.split.contains(which, &self.recordings[s.recording as usize].name))

@@ -40,7 +40,7 @@ use world::{Task, World};
 
 pub use world::DT;
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SimConfig {
     pub recordings: usize,
     pub minutes: f64,
@@ -55,6 +55,9 @@ pub struct SimConfig {
     /// Each recording's pedestrian rate is scaled by b = exp(u · spread), u uniform in [−1, 1],
     /// its vehicle rates by b^0.35: some recordings are much busier than others.
     pub spread: f64,
+    /// Record what a drone tracker would ([`tracker`]); off, the recordings hold the exact states
+    /// (for tests of the behaviour itself).
+    pub tracker_noise: bool,
 }
 
 impl Default for SimConfig {
@@ -69,6 +72,7 @@ impl Default for SimConfig {
             departures_per_min: 1.2,
             walkers_per_min: 5.5,
             spread: 2.2,
+            tracker_noise: true,
         }
     }
 }
@@ -98,21 +102,34 @@ pub fn recording_name(index: usize) -> String {
 
 /// Simulates `cfg.recordings` recordings in parallel and writes them to `out` as DLP files.
 pub fn simulate(cfg: &SimConfig, out: &FsPath) -> Result<Vec<SimStats>> {
+    let all: Vec<usize> = (0..cfg.recordings).collect();
+    simulate_some(cfg, &all, out, |_| Ok(()))
+}
+
+/// Simulates recordings `indices` of `cfg` in parallel (with a progress bar), writes each to
+/// `out` as DLP files and then calls `written` with its index.
+pub fn simulate_some(
+    cfg: &SimConfig,
+    indices: &[usize],
+    out: &FsPath,
+    written: impl Fn(usize) -> Result<()> + Sync,
+) -> Result<Vec<SimStats>> {
     use rayon::prelude::*;
     if cfg.recordings == 0 || cfg.minutes.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-        return Err(Error::Invalid("--recordings and --minutes must be positive".into()));
+        return Err(Error::Invalid("the number of recordings and their minutes must be positive".into()));
     }
-    let bar = crate::eval::progress(cfg.recordings as u64, "simulating");
-    let stats = (0..cfg.recordings)
-        .into_par_iter()
-        .map(|i| {
+    let bar = crate::eval::progress(indices.len() as u64, "simulating");
+    let stats = indices
+        .par_iter()
+        .map(|&i| {
             let (rec, stats) = simulate_recording(cfg, i);
             crate::formats::dlp::write_recording(out, &rec)?;
+            written(i)?;
             bar.inc(1);
             Ok(stats)
         })
         .collect();
-    bar.finish();
+    bar.finish_and_clear();
     stats
 }
 
@@ -203,7 +220,7 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
             continue;
         };
         let truth = Track { agent_type: a.agent_type, size: a.size, first_frame, states: a.states };
-        let seen = tracker::observe(&truth, DT, &mut noise);
+        let seen = if cfg.tracker_noise { tracker::observe(&truth, DT, &mut noise) } else { truth.clone() };
         // As in DLP, a vehicle that never moves while recorded (parked before the recording and
         // staying, or parked during the warm-up) is an obstacle, not an agent.
         let parked = truth.states.iter().all(|s| s.speed.abs() <= 0.02) && a.agent_type.class() == crate::scene::Class::Vehicle;
@@ -217,6 +234,19 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
         // (a pedestrian stepping back moves backwards).
         let mut seen = seen;
         crate::scene::sign_speeds(&mut seen.states);
+        // Recorded to the millimetre (and milliradian), as a tracker's output: the files stay
+        // a fifth smaller and read back exactly.
+        let q = |v: f64, per: f64| (v * per).round() / per;
+        for s in &mut seen.states {
+            *s = crate::scene::State {
+                x: q(s.x, 1e3),
+                y: q(s.y, 1e3),
+                heading: q(s.heading, 1e4),
+                speed: q(s.speed, 1e3),
+                accel: [q(s.accel[0], 1e3), q(s.accel[1], 1e3)],
+            };
+        }
+        seen.size = [q(seen.size[0], 1e3), q(seen.size[1], 1e3)];
         tracks.push(seen);
     }
     let start_time = format!(
