@@ -29,7 +29,7 @@ fn recording(tracks: Vec<Track>) -> Recording {
 }
 
 fn summary(rec: Recording, predictor: &dyn parkdiffusion::predict::Predictor) -> parkdiffusion::eval::metrics::Summary {
-    let set = build_set(&[rec], &SampleConfig::default(), Split { train: vec![], val: vec!["HAND_0001".into()] }).unwrap().0;
+    let set = build_set(&[rec], &SampleConfig::default(), Split { train: vec![], val: vec!["HAND_0001".into()], test: vec![] }).unwrap().0;
     let e = evaluate(&set, predictor, SplitName::Val, None).unwrap();
     e.groups[&Group::All].summary().unwrap()
 }
@@ -71,7 +71,7 @@ fn the_once_protocol_scores_each_agent_once_per_window_start() {
     let b = track(AgentType::Car, 400, |t| (2.0 * t, 3.0, 0.0, 2.0));
     let walker = track(AgentType::Pedestrian, 400, |t| (5.0, -8.0 + 1.2 * t, std::f64::consts::FRAC_PI_2, 1.2));
     let cfg = SampleConfig { centre: Centre::Agents, ..SampleConfig::default() };
-    let split = Split { train: vec![], val: vec!["HAND_0001".into()] };
+    let split = Split { train: vec![], val: vec!["HAND_0001".into()], test: vec![] };
     let set = build_set(&[recording(vec![a, b, walker])], &cfg, split).unwrap().0;
     let windows: HashSet<(u32, u32, u32)> = set
         .samples

@@ -11,10 +11,16 @@ use parkdiffusion::sample::{SampleConfig, SampleSet, Split, build_set};
 use parkdiffusion::scene::{AgentType, Class};
 use parkdiffusion::sim::{SimConfig, simulate_recording};
 
-fn samples() -> SampleSet {
+/// The samples of half a minute of recording `index` (0 is the quietest of its ten, 9 the busiest).
+fn samples_of(index: usize) -> SampleSet {
     let cfg = SimConfig { recordings: 1, minutes: 0.5, warmup_s: 90.0, ..SimConfig::default() };
-    let rec = simulate_recording(&cfg, 0).0;
-    build_set(&[rec], &SampleConfig::default(), Split { train: vec!["DJI_0001".into()], val: vec![] }).unwrap().0
+    let rec = simulate_recording(&cfg, index).0;
+    let name = rec.name.clone();
+    build_set(&[rec], &SampleConfig::default(), Split { train: vec![name], val: vec![], test: vec![] }).unwrap().0
+}
+
+fn samples() -> SampleSet {
+    samples_of(0)
 }
 
 fn tiny(set: &SampleSet) -> Config {
@@ -79,9 +85,12 @@ fn no_polylines_at_all_is_fine() {
 
 #[test]
 fn every_weight_receives_a_gradient() {
-    let set = samples();
+    let set = samples_of(9);
     let (varmap, m) = model(&set);
-    let b = batch(&set, &[0, 1, 2, 3], 64, 48);
+    // Scenes with several agents, so that attention has more than one key to weigh.
+    let crowded: Vec<usize> = (0..set.samples.len()).filter(|&i| set.samples[i].agents.len() >= 3).take(4).collect();
+    assert_eq!(crowded.len(), 4, "too few crowded scenes to test");
+    let b = batch(&set, &crowded, 64, 48);
     let n = b.agent_mask.elem_count();
     let t: Vec<usize> = (0..n).map(|i| i % 100).collect();
     let noise = Tensor::randn(0f32, 1.0, (n, 20), &Device::Cpu).unwrap();

@@ -7,7 +7,7 @@ use parkdiffusion::sim::{SimConfig, simulate_recording};
 
 fn config(seed: u64) -> SimConfig {
     // The exact states: these tests check the behaviour, not the tracker that records it.
-    SimConfig { recordings: 30, minutes: 1.5, warmup_s: 90.0, seed, tracker_noise: false, ..SimConfig::default() }
+    SimConfig { recordings: 30, minutes: 2.5, warmup_s: 90.0, seed, tracker_noise: false, ..SimConfig::default() }
 }
 
 #[test]
@@ -19,32 +19,43 @@ fn a_seed_gives_the_same_recording() {
     assert_ne!(a, c);
 }
 
+/// Recordings hold positions and sizes to the millimetre, so bodies that pass within a
+/// millimetre of each other may touch in the files: outlines are checked this much smaller.
+const RECORDED_PRECISION: f64 = 0.002;
+
 /// Footprints of the agents present at `frame`.
 fn footprints(rec: &Recording, frame: usize) -> Vec<(usize, Class, [[f64; 2]; 4])> {
+    let body = |l: f64, w: f64| (l - 2.0 * RECORDED_PRECISION, w - 2.0 * RECORDED_PRECISION);
     rec.tracks
         .iter()
         .enumerate()
         .filter_map(|(i, t)| {
-            t.state_at(frame).map(|s| (i, t.agent_type.class(), rectangle(s.x, s.y, s.heading, t.size[0], t.size[1])))
+            let (l, w) = body(t.size[0], t.size[1]);
+            t.state_at(frame).map(|s| (i, t.agent_type.class(), rectangle(s.x, s.y, s.heading, l, w)))
         })
         .collect()
 }
 
 #[test]
 fn nobody_passes_through_parked_cars_or_each_other() {
-    // Recording index 11 has the real DJI_0012 layout of 203 parked vehicles; 4 a random one.
-    for index in [11, 4] {
+    // Recording index 11 has the real DJI_0012 layout of 203 parked vehicles; 9 a random one
+    // (and the busiest traffic of its ten).
+    for index in [11, 9] {
         let (rec, stats) = simulate_recording(&config(7), index);
         assert!(stats.arrivals + stats.departures >= 5, "too little traffic to test: {stats:?}");
-        let obstacles: Vec<_> = rec.obstacles.iter().map(|o| o.outline()).collect();
+        let obstacles: Vec<_> = rec
+            .obstacles
+            .iter()
+            .map(|o| rectangle(o.x, o.y, o.heading, o.size[0] - 2.0 * RECORDED_PRECISION, o.size[1] - 2.0 * RECORDED_PRECISION))
+            .collect();
         for frame in 0..rec.frame_count() {
             let agents = footprints(&rec, frame);
-            for (k, (i, _, a)) in agents.iter().enumerate() {
-                for (j, _, b) in &agents[k + 1..] {
-                    assert!(!rectangles_overlap(a, b), "{}: agents {i} and {j} overlap at frame {frame}", rec.name);
+            for (k, (i, ci, a)) in agents.iter().enumerate() {
+                for (j, cj, b) in &agents[k + 1..] {
+                    assert!(!rectangles_overlap(a, b), "{}: agents {i} ({ci:?}) and {j} ({cj:?}) overlap at frame {frame}", rec.name);
                 }
                 for (n, o) in obstacles.iter().enumerate() {
-                    assert!(!rectangles_overlap(a, o), "{}: agent {i} is inside parked vehicle {n} at frame {frame}", rec.name);
+                    assert!(!rectangles_overlap(a, o), "{}: agent {i} ({:?}, from frame {}) is inside parked vehicle {n} at frame {frame}", rec.name, rec.tracks[*i].agent_type, rec.tracks[*i].first_frame);
                 }
             }
         }
@@ -63,10 +74,12 @@ fn vehicles_keep_the_acceleration_and_steering_limits() {
         for (k, s) in t.states.iter().enumerate() {
             let total = s.accel[0].hypot(s.accel[1]);
             assert!(total <= LIMIT, "vehicle accelerates at {total:.2} m/s² at frame {}", t.first_frame + k);
-            if s.speed.abs() > 0.1 {
+            // Speeds and accelerations are recorded to 0.001: the curvature they give is exact
+            // enough only once a vehicle moves at some pace (within 0.0005 / v² of the truth).
+            if s.speed.abs() > 0.5 {
                 moving += 1;
                 let curvature = s.accel[0].abs() / (s.speed * s.speed);
-                assert!(curvature <= MAX_CURVATURE, "turn of radius {:.2} m at frame {}", 1.0 / curvature, t.first_frame + k);
+                assert!(curvature <= MAX_CURVATURE + 0.0005 / (s.speed * s.speed) + 0.0005 * 2.0 / s.speed.abs().powi(3), "turn of radius {:.2} m at frame {}", 1.0 / curvature, t.first_frame + k);
             }
         }
         // Recorded speeds agree with the motion: |displacement| = |speed| · dt (within rounding).
@@ -81,4 +94,102 @@ fn vehicles_keep_the_acceleration_and_steering_limits() {
         }
     }
     assert!(moving > 1000, "vehicles should move");
+}
+
+/// A busy stretch of one recording, recorded exactly (no tracker), for the behaviour tests.
+fn busy() -> Vec<Recording> {
+    let cfg = SimConfig { minutes: 6.0, warmup_s: 60.0, seed: 11, tracker_noise: false, ..SimConfig::default() };
+    // Recordings 9, 16 and 29 are among the busiest of their ten.
+    [9, 16, 29].into_iter().map(|i| simulate_recording(&cfg, i).0).collect()
+}
+
+/// Runs of frames in which the sign of a vehicle's speed holds, with |v| above a crawl.
+fn gear_changes(t: &parkdiffusion::scene::Track) -> Vec<bool> {
+    let mut gears: Vec<bool> = Vec::new();
+    for s in t.states.iter().filter(|s| s.speed.abs() > 0.2) {
+        let reverse = s.speed < 0.0;
+        if gears.last() != Some(&reverse) {
+            gears.push(reverse);
+        }
+    }
+    gears
+}
+
+#[test]
+fn drivers_park_in_several_moves_and_differ_in_speed() {
+    let recordings = busy();
+    let vehicles: Vec<_> = recordings.iter().flat_map(|r| &r.tracks).filter(|t| t.agent_type.class() == Class::Vehicle).collect();
+    // Reverse, forward, reverse again: a correction while reversing into a stall.
+    let multi_point = vehicles.iter().filter(|t| gear_changes(t).windows(3).any(|w| w == [true, false, true])).count();
+    assert!(multi_point >= 1, "no vehicle reversed in several moves");
+    // Desired speeds differ from driver to driver: the fastest speeds of vehicles spread out.
+    let mut top: Vec<f64> = vehicles.iter().map(|t| t.states.iter().map(|s| s.speed.abs()).fold(0.0, f64::max)).filter(|v| *v > 1.5).collect();
+    top.sort_by(f64::total_cmp);
+    assert!(top.len() >= 10 && top[top.len() - 1] - top[0] > 2.0, "top speeds {top:?}");
+}
+
+#[test]
+fn drivers_search_and_give_up_on_taken_stalls() {
+    let cfg = SimConfig { minutes: 6.0, warmup_s: 60.0, seed: 11, tracker_noise: false, ..SimConfig::default() };
+    let stats: Vec<_> = [9, 16, 29].into_iter().map(|i| simulate_recording(&cfg, i).1).collect();
+    let searches: usize = stats.iter().map(|s| s.searches).sum();
+    let given_up: usize = stats.iter().map(|s| s.searches_given_up).sum();
+    let arrivals: usize = stats.iter().map(|s| s.arrivals).sum();
+    // Most arrivals head for a taken stall first; some of them give up on the lot.
+    assert!(searches * 3 >= arrivals && given_up >= 1, "{searches} searches and {given_up} given up in {arrivals} arrivals");
+}
+
+#[test]
+fn pedestrians_cross_diagonally_and_walk_in_groups() {
+    let recordings = busy();
+    let mut diagonal = 0;
+    let mut grouped = 0;
+    for rec in &recordings {
+        let walkers: Vec<_> = rec.tracks.iter().filter(|t| t.agent_type.class() == Class::Pedestrian).collect();
+        for t in &walkers {
+            // Crossing an aisle centre line over 3 s while moving along it by more than half as
+            // much as across it.
+            for w in t.states.windows(75) {
+                let (a, b) = (w[0], w[74]);
+                let crosses = parkdiffusion::lot::AISLE_Y.iter().any(|&y| (a.y - y) * (b.y - y) < 0.0 && (a.y - b.y).abs() > 2.5);
+                if crosses && (a.x - b.x).abs() > 0.5 * (a.y - b.y).abs() {
+                    diagonal += 1;
+                    break;
+                }
+            }
+        }
+        // Two pedestrians who appear together and keep within 1.5 m of each other for 5 s.
+        for (i, a) in walkers.iter().enumerate() {
+            for b in &walkers[i + 1..] {
+                let together = (0..125).all(|k| {
+                    let f = a.first_frame.max(b.first_frame) + k;
+                    matches!((a.state_at(f), b.state_at(f)), (Some(p), Some(q)) if (p.x - q.x).hypot(p.y - q.y) < 1.5)
+                });
+                if a.first_frame.abs_diff(b.first_frame) < 50 && together {
+                    grouped += 1;
+                }
+            }
+        }
+    }
+    assert!(diagonal >= 3, "only {diagonal} diagonal crossings");
+    assert!(grouped >= 2, "only {grouped} groups");
+}
+
+#[test]
+fn the_tracker_jitters_what_it_records_and_a_seed_still_fixes_it() {
+    let cfg = SimConfig { minutes: 1.0, warmup_s: 30.0, seed: 3, ..SimConfig::default() };
+    let exact = SimConfig { tracker_noise: false, ..cfg.clone() };
+    let (noisy, _) = simulate_recording(&cfg, 4);
+    let (truth, _) = simulate_recording(&exact, 4);
+    assert_eq!(noisy, simulate_recording(&cfg, 4).0);
+    // The same agents, recorded a few centimetres off.
+    assert_eq!(noisy.tracks.len(), truth.tracks.len());
+    let offsets: Vec<f64> = noisy
+        .tracks
+        .iter()
+        .zip(&truth.tracks)
+        .flat_map(|(n, t)| n.states.iter().zip(&t.states).map(|(a, b)| (a.x - b.x).hypot(a.y - b.y)))
+        .collect();
+    let mean = offsets.iter().sum::<f64>() / offsets.len() as f64;
+    assert!((0.02..0.2).contains(&mean), "mean tracking error {mean:.3} m");
 }

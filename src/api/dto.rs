@@ -52,6 +52,7 @@ pub struct ModelInfo {
 #[derive(Serialize, ToSchema)]
 pub struct RecordingInfo {
     pub name: String,
+    /// train, val or test.
     pub split: String,
     pub samples: usize,
 }
@@ -304,7 +305,7 @@ pub enum PredictorName {
 #[schema(example = json!({"dataset": "dlp-sim", "split": "val", "predictor": "model", "hide_polylines": 0.0, "limit": 500, "protocol": "samples"}))]
 pub struct EvaluationRequest {
     pub dataset: String,
-    /// train, val or all (default val).
+    /// train, val, test or all (default val); a served dataset holds the scenes of its served split only.
     pub split: Option<String>,
     pub predictor: PredictorName,
     /// Percentage of polylines hidden from the model.

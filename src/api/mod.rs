@@ -4,6 +4,7 @@
 //! error shape and its status table, [`worker`] the bounded model compute and [`telemetry`] the
 //! Prometheus metrics. The API reaches the model only through the predictor and the worker.
 
+pub mod catalog;
 pub mod datasets;
 pub mod dto;
 pub mod error;

@@ -4,6 +4,7 @@
 mod bench;
 mod data;
 mod eval;
+mod fold;
 mod inspect;
 mod load;
 mod report;
@@ -149,6 +150,23 @@ enum Command {
         out: Option<PathBuf>,
     },
     /// Score predictors with the paper's metrics (Table I and Table V layouts).
+    /// One leave-one-out fold of a pedestrian benchmark (DIR/{train,val,test}/*.txt) under the
+    /// standard protocol: trains with a stated budget, scores the model and constant velocity on
+    /// the test tables, prints the standard table.
+    Fold {
+        /// The fold's folder.
+        #[arg(long)]
+        data: PathBuf,
+        /// The training configuration [default: K = 20, 6,000 samples per epoch, 2 + 3 epochs].
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Where the trained model goes.
+        #[arg(long)]
+        out: PathBuf,
+        /// Writes the figures as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     Eval {
         /// Predictors, comma-separated: cv, ekf, model (with --model).
         #[arg(long, value_delimiter = ',', default_value = "cv,ekf")]
@@ -203,6 +221,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Openapi { out } => serve::openapi(out.as_deref()),
         Command::Bench { model, source, samples, json } => bench::run(model, &source, samples, json),
         Command::Train { source, samples, out, config, resume } => train::run(&source, samples, &out, config.as_deref(), resume),
+        Command::Fold { data, config, out, json } => fold::run(&data, config.as_deref(), &out, json.as_deref()),
         Command::Eval { predictor, model, hide_polylines, modes, steps, source, samples, split, protocol, json, dump } => {
             let scope = parkdiffusion::eval::Scope { split, limit: None, protocol };
             let how = eval::Inference { modes, steps, hide_percent: hide_polylines };

@@ -134,7 +134,13 @@ impl Source {
             names
         };
         if names.is_empty() {
-            return Err(Error::format(dir, "directory", format!("no {} recording found", self.format.name())));
+            let what = match self.format {
+                Format::Dlp => "no DLP recording found (no file named *_scene.json)".to_string(),
+                Format::Ind if !self.locations.is_empty() => format!("no inD recording found at locations {:?}", self.locations),
+                Format::Ind => "no inD recording found (no file named XX_tracks.csv)".to_string(),
+                Format::Table => "no table found (no .txt, .csv, .tsv or .dat file)".to_string(),
+            };
+            return Err(Error::format(dir, "directory", what));
         }
         Ok(names)
     }

@@ -68,7 +68,8 @@ pub struct Evaluation {
     pub samples: usize,
     /// Agents whose future is not wholly known (not scored).
     pub unscored: usize,
-    /// Under [`Protocol::Once`], agents already scored in another sample of the same window.
+    /// Under [`Protocol::Once`] and [`Protocol::Standard`], agents not scored in this sample:
+    /// scored in another sample of the same window, or (standard) not seen over the whole history.
     pub repeated: usize,
 }
 
@@ -119,6 +120,10 @@ pub enum Protocol {
     /// Every agent with a complete window exactly once per window start: in the sample centred
     /// on it if there is one, else in the first sample that holds it.
     Once,
+    /// The pedestrian benchmarks' (ETH/UCY): as `once`, but only agents present over the whole
+    /// history as well as the whole future; report minADE taken independently over the modes
+    /// (`min_ade_independent`) beside minFDE.
+    Standard,
 }
 
 /// What to score: a split, at most `limit` of its samples (in order), under `protocol`.
@@ -146,12 +151,14 @@ pub fn evaluate(
     evaluate_some(set, predictor, Scope::split(split), dump, &AtomicUsize::new(0))
 }
 
-/// Under [`Protocol::Once`], the (sample, agent) pairs that are scored.
-fn once_per_window(chosen: &[(usize, &crate::sample::Sample)]) -> HashSet<(usize, usize)> {
+/// Under [`Protocol::Once`] and [`Protocol::Standard`], the (sample, agent) pairs that are scored;
+/// `full_history` keeps only agents seen over the whole history.
+fn once_per_window(chosen: &[(usize, &crate::sample::Sample)], full_history: bool) -> HashSet<(usize, usize)> {
     let key = |s: &crate::sample::Sample, a: &crate::sample::AgentSample| (s.recording, s.frame, a.track);
     let mut owner: HashMap<(u32, u32, u32), (usize, usize)> = HashMap::new();
+    let counted = |a: &crate::sample::AgentSample| a.scored() && (!full_history || a.history_valid.iter().all(|v| *v));
     for &(index, s) in chosen {
-        for (j, a) in s.agents.iter().enumerate().filter(|(_, a)| a.scored()) {
+        for (j, a) in s.agents.iter().enumerate().filter(|(_, a)| counted(a)) {
             // Its own sample (j = 0: the centre) wins over any earlier one.
             let slot = owner.entry(key(s, a)).or_insert((index, j));
             if j == 0 && slot.1 != 0 {
@@ -179,7 +186,11 @@ pub fn evaluate_some(
         .filter(|(_, s)| set.split.contains(split, &set.recordings[s.recording as usize].name))
         .take(scope.limit.unwrap_or(usize::MAX))
         .collect();
-    let once = (scope.protocol == Protocol::Once).then(|| once_per_window(&chosen));
+    let once = match scope.protocol {
+        Protocol::Samples => None,
+        Protocol::Once => Some(once_per_window(&chosen, false)),
+        Protocol::Standard => Some(once_per_window(&chosen, true)),
+    };
     if chosen.is_empty() {
         return Err(Error::Invalid(format!(
             "the {split:?} split holds no samples (recordings: train {:?}, val {:?})",

@@ -133,6 +133,9 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
             main.checkpoint.provenance.data_hash
         )));
     }
+    if let Some(other) = ablations.iter().find(|t| t.checkpoint.provenance.data_hash != hash) {
+        return Err(Error::Invalid(format!("ablation {} was trained on other data than this set", other.dir.display())));
+    }
     let name = "ParkDiffusion";
     let predictors = [scored(set, &ConstantVelocity)?, scored(set, &Ekf)?, scored(set, &ModelPredictor::new(&main.model, name))?];
     let (ekf, ours) = (all(&predictors[1])?, all(&predictors[2])?);

@@ -101,6 +101,12 @@ impl Default for SampleConfig {
 }
 
 impl SampleConfig {
+    /// The pedestrian benchmarks' settings (ETH/UCY): 8 observed steps (the current one included)
+    /// and 12 predicted, 0.4 s apart, centred on every agent whatever it does.
+    pub fn pedestrian_benchmark() -> SampleConfig {
+        SampleConfig { history: 8, future: 12, dt: 0.4, centre: Centre::Agents, min_ego_travel: 0.0, ..SampleConfig::default() }
+    }
+
     pub fn validate(&self) -> crate::Result<()> {
         let bad = |what: &str| Err(crate::Error::Invalid(format!("sample configuration: {what}")));
         if self.history < 2 || self.future < 1 {

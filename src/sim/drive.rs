@@ -52,11 +52,24 @@ impl World<'_> {
         let a = if target < v { ((target - v) / DT).max(-MAX_BRAKE) } else { ((target - v) / 0.6).min(accel) };
         let mut v_new = (v + a * DT).max(0.0);
         if !stop_at_end && s + v_new * DT >= length {
-            // Off the end: gone before this frame (the caller leaves at once).
+            // Off the end: the caller goes on with its next task. A searching driver who plans
+            // again from here rolls on straight for this frame (the new plan starts at s = 0 next
+            // frame); a vehicle leaving the scene is gone.
+            let agent = &mut self.agents[i];
+            agent.s = 0.0;
+            if matches!(agent.tasks.front(), Some(super::world::Task::Replan)) {
+                let sign = if path.reverse { -1.0 } else { 1.0 };
+                let (sn, cs) = agent.heading.sin_cos();
+                agent.x += sign * cs * v_new * DT;
+                agent.y += sign * sn * v_new * DT;
+                agent.accel = [0.0, (sign * v_new - agent.speed) / DT];
+                (agent.speed, agent.v) = (sign * v_new, v_new);
+            }
             return false;
         }
         let mut s_new = (s + v_new * DT).min(length);
-        if stop_at_end && length - s_new < 0.03 && v_new < 0.25 {
+        // The last millimetres at a crawl: stopping there stays well inside the braking limit.
+        if stop_at_end && length - s_new < 0.03 && v_new < 0.1 {
             (s_new, v_new) = (length, 0.0);
         }
         let p = path.pose(s_new);

@@ -93,6 +93,10 @@ pub struct SimStats {
     pub stalled_at_end: usize,
     /// Arrivals due by the end that could not enter because the gate was never clear.
     pub waiting_at_gate: usize,
+    /// Times a driver headed for a stall that turned out to be taken, and times a searching
+    /// driver gave up and drove out of the lot.
+    pub searches: usize,
+    pub searches_given_up: usize,
 }
 
 /// The name of recording `index` (0-based): DJI_0001, DJI_0002, …
@@ -175,7 +179,7 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
         // An arrival waits at the gate while the entrance road is busy.
         if arrivals.get(next_arrival).is_some_and(|&a| a <= t) && gate_clear(&world) {
             next_arrival += 1;
-            match spawn_arrival(&mut world, &mut rng) {
+            match spawn_arrival(&mut world, &mut stats, &mut rng) {
                 true => stats.arrivals += 1,
                 false => stats.turned_away += 1,
             }
@@ -221,21 +225,25 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
         };
         let truth = Track { agent_type: a.agent_type, size: a.size, first_frame, states: a.states };
         let seen = if cfg.tracker_noise { tracker::observe(&truth, DT, &mut noise) } else { truth.clone() };
-        // As in DLP, a vehicle that never moves while recorded (parked before the recording and
+        // As in DLP, a vehicle that stands through the whole recording (parked before it and
         // staying, or parked during the warm-up) is an obstacle, not an agent.
-        let parked = truth.states.iter().all(|s| s.speed.abs() <= 0.02) && a.agent_type.class() == crate::scene::Class::Vehicle;
+        let whole = first_frame == 0 && truth.states.len() as i64 == frames;
+        let start = truth.states[0];
+        let still = truth.states.iter().all(|s| {
+            s.speed.abs() <= 0.02 && (s.x - start.x).hypot(s.y - start.y) < 0.01 && crate::scene::geometry::wrap_angle(s.heading - start.heading).abs() < 0.01
+        });
+        let parked = whole && still && a.agent_type.class() == crate::scene::Class::Vehicle;
         if parked {
             let n = seen.states.len() as f64;
             let (x, y) = seen.states.iter().fold((0.0, 0.0), |(x, y), s| (x + s.x / n, y + s.y / n));
             obstacles.push(crate::scene::Obstacle { agent_type: a.agent_type, size: seen.size, x, y, heading: seen.states[0].heading });
             continue;
         }
-        // The sign of speed follows the motion, by the rule the DLP reader recovers it with
-        // (a pedestrian stepping back moves backwards).
+        // Recorded to the millimetre (and a tenth of a milliradian), as a tracker's output: the
+        // files stay a fifth smaller and read back exactly. Then the sign of speed follows the
+        // recorded motion, by the rule the DLP reader recovers it with (a pedestrian stepping
+        // back moves backwards).
         let mut seen = seen;
-        crate::scene::sign_speeds(&mut seen.states);
-        // Recorded to the millimetre (and milliradian), as a tracker's output: the files stay
-        // a fifth smaller and read back exactly.
         let q = |v: f64, per: f64| (v * per).round() / per;
         for s in &mut seen.states {
             *s = crate::scene::State {
@@ -247,6 +255,7 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
             };
         }
         seen.size = [q(seen.size[0], 1e3), q(seen.size[1], 1e3)];
+        crate::scene::sign_speeds(&mut seen.states);
         tracks.push(seen);
     }
     let start_time = format!(

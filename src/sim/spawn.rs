@@ -43,12 +43,13 @@ pub fn gate_clear(world: &World) -> bool {
     let gate = world.roads.points[world.roads.gate];
     let lane = [gate[0] - vehicle::LANE_OFFSET, gate[1] - 2.0];
     world.agents.iter().filter(|a| a.active).all(|a| {
-        let reach = if a.role == Role::Vehicle { 5.5 } else { 1.5 };
+        let reach = if a.role == Role::Vehicle { 5.5 } else { 3.5 };
         (a.x - lane[0]).hypot(a.y - lane[1]) > reach
     })
 }
 
-pub fn spawn_arrival(world: &mut World, rng: &mut impl Rng) -> bool {
+/// Places an arriving vehicle at the gate with its plan; false when it finds no way in.
+pub fn spawn_arrival(world: &mut World, stats: &mut SimStats, rng: &mut impl Rng) -> bool {
     let gate = world.roads.gate;
     let start = vehicle::Start { point: world.roads.points[gate], next: gate, edge: None };
     let probe = &world.stalls[0];
@@ -61,8 +62,13 @@ pub fn spawn_arrival(world: &mut World, rng: &mut impl Rng) -> bool {
         return false;
     };
     let p = lane.pose(0.0);
+    // Nobody may stand where the vehicle appears (the gate check looks a little way in).
+    if !world.clear_for(&crate::scene::geometry::rectangle(p.x, p.y, lane.heading(0.0), size[0], size[1]), 0.3) {
+        return false;
+    }
     let mut agent = Agent::new(Role::Vehicle, agent_type, size, Pose { theta: lane.heading(0.0), ..p }, style, plan.tasks);
     agent.stall = plan.stall;
+    stats.searches += plan.stall.is_none() as usize;
     if let Some(stall) = plan.stall {
         world.stall_taken[stall] = true;
     }
@@ -100,8 +106,10 @@ pub fn spawn_walker(world: &mut World, w: &Walk, rng: &mut impl Rng) -> Spawned 
     let Some(walk) = pedestrian::plan_walk(world, w.from, w.to, style.lateral, rng) else {
         return Spawned::Never;
     };
+    // The body as it will stand, turned along its walk, clear of everyone and every outline.
     let p = walk.pose(0.0);
-    if !world.clear_for(&crate::scene::geometry::rectangle(p.x, p.y, 0.0, side, side), 0.1) {
+    let body = crate::scene::geometry::rectangle(p.x, p.y, p.theta, side, side);
+    if !world.clear_for(&body, 0.05) || world.statics.hits(&body) {
         return Spawned::NotYet;
     }
     let mut tasks = Vec::new();
@@ -175,8 +183,11 @@ pub fn handle(world: &mut World, event: Event, stats: &mut SimStats, waiting: &m
         },
         Event::Replan { car } if world.agents[car].stall.is_none() && rng.random::<f64>() < vehicle::GIVE_UP_SEARCH => {
             match vehicle::plan_exit(world, car, rng) {
-                Some(tasks) => world.agents[car].tasks = tasks.into(),
-                None => world.agents[car].tasks.extend([Task::Wait(2.0), Task::Replan]),
+                Some(tasks) => {
+                    stats.searches_given_up += 1;
+                    world.agents[car].tasks = tasks.into();
+                }
+                None => world.agents[car].tasks = vehicle::pull_up(&world.agents[car], 2.0).into(),
             }
         }
         Event::Replan { car } => {
@@ -184,6 +195,7 @@ pub fn handle(world: &mut World, event: Event, stats: &mut SimStats, waiting: &m
             let plan = vehicle::start_of(world, car).and_then(|start| vehicle::plan_arrival(world, &start, size, lateral, false, rng));
             match plan {
                 Some(plan) => {
+                    stats.searches += plan.stall.is_none() as usize;
                     if let Some(old) = std::mem::replace(&mut world.agents[car].stall, plan.stall) {
                         world.stall_taken[old] = false;
                     }
@@ -193,7 +205,11 @@ pub fn handle(world: &mut World, event: Event, stats: &mut SimStats, waiting: &m
                     world.agents[car].tasks = plan.tasks.into();
                 }
                 None => match (world.agents[car].stall, vehicle::plan_exit(world, car, rng)) {
-                    (None, Some(tasks)) => world.agents[car].tasks = tasks.into(),
+                    (None, Some(tasks)) => {
+                        stats.searches_given_up += 1;
+                        world.agents[car].tasks = tasks.into();
+                    }
+                    (None, None) => world.agents[car].tasks = vehicle::pull_up(&world.agents[car], 5.0).into(),
                     _ => world.agents[car].tasks.extend([Task::Wait(5.0), Task::Replan]),
                 },
             }

@@ -193,8 +193,8 @@ mod tests {
     fn the_reader_recovers_reversing_through_the_noise() {
         let mut rng = rand::rngs::StdRng::seed_from_u64(5);
         // Reversing slowly, as into a stall: 0.5 m/s backwards, heading east, moving west.
-        let mut truth = straight(-0.5, 2_000);
-        truth.states.iter_mut().for_each(|s| s.x = -s.x);
+        let truth = straight(-0.5, 2_000);
+        assert!(truth.states[1].x < truth.states[0].x);
         let mut seen = observe(&truth, 0.04, &mut rng);
         crate::scene::sign_speeds(&mut seen.states);
         let negative = seen.states.iter().filter(|s| s.speed < 0.0).count() as f64 / seen.states.len() as f64;

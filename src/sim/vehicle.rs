@@ -87,7 +87,8 @@ pub struct Start {
 /// The centre line from `from` to the manoeuvre point `to` on `edge`, arriving heading `phi`.
 fn centre_line(world: &World, from: &Start, edge: OnEdge, to: Point, phi: f64, rng: &mut impl Rng) -> Option<Vec<Point>> {
     let dir = phi.cos();
-    let same_edge = from.edge.is_some_and(|e| e.a == edge.a && e.b == edge.b);
+    // Straight on along the same aisle only in the direction the vehicle already drives.
+    let same_edge = from.edge.is_some_and(|e| e.a == edge.a && e.b == edge.b && (from.next == e.b) == (dir > 0.0));
     if same_edge && (to[0] - from.point[0]) * dir > 8.0 {
         return Some(vec![from.point, to]);
     }
@@ -154,7 +155,7 @@ pub fn plan_arrival(world: &World, from: &Start, size: [f64; 2], lateral: f64, f
             }
             let mut tasks = vec![
                 Task::Follow(lane, f64::INFINITY),
-                Task::Manoeuvre { zone, paths: moves(path, radius, reverse_in, rng), leaving: false },
+                Task::Manoeuvre { zone, paths: moves(path, reverse_in, rng), leaving: false },
                 Task::SetParked(true),
                 Task::Wait(rng.random_range(2.0..6.0)),
                 Task::DriverGetsOut,
@@ -172,16 +173,13 @@ pub fn plan_arrival(world: &World, from: &Start, size: [f64; 2], lateral: f64, f
     None
 }
 
-/// The moves of a parking manoeuvre along `path` (a quarter arc of `radius`, then straight). A
-/// driver reversing in sometimes stops short at the end of the arc, pulls forward a little and
-/// reverses again: the same curve, driven in three moves.
-fn moves(path: Path, radius: f64, reverse_in: bool, rng: &mut impl Rng) -> Vec<Path> {
-    let arc = radius * FRAC_PI_2;
-    let straight = path.length() - arc;
-    if !reverse_in || straight < 0.8 || rng.random::<f64>() >= MULTI_POINT {
+/// The moves of a parking manoeuvre along `path`. A driver reversing in sometimes stops short,
+/// pulls forward a little and reverses again: the same curve, driven in three moves.
+fn moves(path: Path, reverse_in: bool, rng: &mut impl Rng) -> Vec<Path> {
+    if !reverse_in || path.length() < 3.0 || rng.random::<f64>() >= MULTI_POINT {
         return vec![path];
     }
-    let stop = arc + rng.random_range(0.0..0.6) * straight;
+    let stop = rng.random_range(0.55..0.9) * path.length();
     let back = rng.random_range(0.8..2.0f64).min(stop - 0.5);
     let first = path.head(stop);
     let forward = first.tail(stop - back).reversed();
@@ -245,6 +243,20 @@ pub fn plan_exit(world: &World, car: usize, rng: &mut impl Rng) -> Option<Vec<Ta
     centre.extend(route.iter().map(|&n| world.roads.points[n]));
     let lane = lane_path(&centre, world.agents[car].style.lateral)?;
     (!world.parked_in_the_way(car, &lane, world.agents[car].size)).then(|| vec![Task::Exit(lane), Task::Leave])
+}
+
+/// For a searching driver with no plan: pull up straight ahead at the comfortable braking rate
+/// (not at once), wait `seconds` and plan again.
+pub fn pull_up(agent: &super::world::Agent, seconds: f64) -> Vec<Task> {
+    let v = agent.speed.abs();
+    let mut tasks = Vec::new();
+    if v > 0.05 {
+        let pose = Pose { x: agent.x, y: agent.y, theta: agent.heading + if agent.speed < 0.0 { PI } else { 0.0 } };
+        let length = v * v / (2.0 * agent.style.brake) + 0.3;
+        tasks.push(Task::Follow(Path::from_pieces(pose, &[Piece { length, curvature: 0.0 }], agent.speed < 0.0), f64::INFINITY));
+    }
+    tasks.extend([Task::Wait(seconds), Task::Replan]);
+    tasks
 }
 
 /// Where vehicle `car` stands on the graph (on the aisle nearest to it), to plan again from there.

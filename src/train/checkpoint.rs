@@ -65,7 +65,15 @@ pub fn write_checkpoint(dir: &Path, checkpoint: &Checkpoint) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let path = dir.join(CONFIG);
     let text = serde_json::to_string_pretty(checkpoint).expect("checkpoints serialise");
-    std::fs::write(&path, text).map_err(|e| Error::io(&path, e))
+    crate::error::write_atomic(&path, text.as_bytes())
+}
+
+/// Saves the weights of `varmap` into `dir` through a temporary file renamed into place, so that
+/// a kill mid-write leaves the previous weights whole.
+pub fn save_weights(varmap: &candle_nn::VarMap, dir: &Path) -> Result<()> {
+    let (tmp, path) = (dir.join(format!("{WEIGHTS}.partial")), dir.join(WEIGHTS));
+    varmap.save(&tmp).map_err(|e| Error::Invalid(format!("writing {}: {e}", tmp.display())))?;
+    std::fs::rename(&tmp, &path).map_err(|e| Error::io(&path, e))
 }
 
 /// Loads a trained model from `dir` for inference.

@@ -223,7 +223,7 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
             state.history.push(log);
             state.progress = Progress { stage, epochs_done: epoch + 1, seconds: started.elapsed().as_secs_f64() };
             std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-            varmap.save(out.join(WEIGHTS)).map_err(candle)?;
+            checkpoint::save_weights(&varmap, out)?;
             write_checkpoint(out, &state)?;
         }
         if state.progress.stage <= stage {
@@ -231,7 +231,7 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
         }
     }
     state.progress = Progress { stage: 2, epochs_done: cfg.initializer_epochs, seconds: started.elapsed().as_secs_f64() };
-    varmap.save(out.join(WEIGHTS)).map_err(candle)?;
+    checkpoint::save_weights(&varmap, out)?;
     write_checkpoint(out, &state)?;
     Ok(state)
 }
