@@ -5,9 +5,9 @@
 
 pub mod api;
 pub mod baselines;
+pub mod data;
 pub mod error;
 pub mod eval;
-pub mod data;
 pub mod formats;
 pub mod lot;
 pub mod model;

@@ -29,7 +29,9 @@ fn recording(tracks: Vec<Track>) -> Recording {
 }
 
 fn summary(rec: Recording, predictor: &dyn parkdiffusion::predict::Predictor) -> parkdiffusion::eval::metrics::Summary {
-    let set = build_set(&[rec], &SampleConfig::default(), Split { train: vec![], val: vec!["HAND_0001".into()], test: vec![] }).unwrap().0;
+    let set = build_set(&[rec], &SampleConfig::default(), Split { train: vec![], val: vec!["HAND_0001".into()], test: vec![] })
+        .unwrap()
+        .0;
     let e = evaluate(&set, predictor, SplitName::Val, None).unwrap();
     e.groups[&Group::All].summary().unwrap()
 }

@@ -50,7 +50,10 @@ fn score(dir: &Path, protocol: Protocol) -> Evaluation {
     let source = Source { data: Some(dir.to_path_buf()), format: Format::Table, ..Source::default() };
     let (set, _) = load_samples(&source, &SampleConfig::pedestrian_benchmark(), SplitName::All).unwrap();
     assert_eq!(set.split.test, ["test/test_scene"], "the folders are the split");
-    assert_eq!((set.split.train.as_slice(), set.split.val.as_slice()), (&["train/train_scene".to_string()][..], &["val/val_scene".to_string()][..]));
+    assert_eq!(
+        (set.split.train.as_slice(), set.split.val.as_slice()),
+        (&["train/train_scene".to_string()][..], &["val/val_scene".to_string()][..])
+    );
     let scope = Scope { split: SplitName::Test, limit: None, protocol };
     evaluate_some(&set, &ConstantVelocity, scope, None, &AtomicUsize::new(0)).unwrap()
 }

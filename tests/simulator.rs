@@ -52,10 +52,20 @@ fn nobody_passes_through_parked_cars_or_each_other() {
             let agents = footprints(&rec, frame);
             for (k, (i, ci, a)) in agents.iter().enumerate() {
                 for (j, cj, b) in &agents[k + 1..] {
-                    assert!(!rectangles_overlap(a, b), "{}: agents {i} ({ci:?}) and {j} ({cj:?}) overlap at frame {frame}", rec.name);
+                    assert!(
+                        !rectangles_overlap(a, b),
+                        "{}: agents {i} ({ci:?}) and {j} ({cj:?}) overlap at frame {frame}",
+                        rec.name
+                    );
                 }
                 for (n, o) in obstacles.iter().enumerate() {
-                    assert!(!rectangles_overlap(a, o), "{}: agent {i} ({:?}, from frame {}) is inside parked vehicle {n} at frame {frame}", rec.name, rec.tracks[*i].agent_type, rec.tracks[*i].first_frame);
+                    assert!(
+                        !rectangles_overlap(a, o),
+                        "{}: agent {i} ({:?}, from frame {}) is inside parked vehicle {n} at frame {frame}",
+                        rec.name,
+                        rec.tracks[*i].agent_type,
+                        rec.tracks[*i].first_frame
+                    );
                 }
             }
         }
@@ -79,7 +89,12 @@ fn vehicles_keep_the_acceleration_and_steering_limits() {
             if s.speed.abs() > 0.5 {
                 moving += 1;
                 let curvature = s.accel[0].abs() / (s.speed * s.speed);
-                assert!(curvature <= MAX_CURVATURE + 0.0005 / (s.speed * s.speed) + 0.0005 * 2.0 / s.speed.abs().powi(3), "turn of radius {:.2} m at frame {}", 1.0 / curvature, t.first_frame + k);
+                assert!(
+                    curvature <= MAX_CURVATURE + 0.0005 / (s.speed * s.speed) + 0.0005 * 2.0 / s.speed.abs().powi(3),
+                    "turn of radius {:.2} m at frame {}",
+                    1.0 / curvature,
+                    t.first_frame + k
+                );
             }
         }
         // Recorded speeds agree with the motion: |displacement| = |speed| · dt (within rounding).
@@ -123,7 +138,8 @@ fn drivers_park_in_several_moves_and_differ_in_speed() {
     let multi_point = vehicles.iter().filter(|t| gear_changes(t).windows(3).any(|w| w == [true, false, true])).count();
     assert!(multi_point >= 1, "no vehicle reversed in several moves");
     // Desired speeds differ from driver to driver: the fastest speeds of vehicles spread out.
-    let mut top: Vec<f64> = vehicles.iter().map(|t| t.states.iter().map(|s| s.speed.abs()).fold(0.0, f64::max)).filter(|v| *v > 1.5).collect();
+    let mut top: Vec<f64> =
+        vehicles.iter().map(|t| t.states.iter().map(|s| s.speed.abs()).fold(0.0, f64::max)).filter(|v| *v > 1.5).collect();
     top.sort_by(f64::total_cmp);
     assert!(top.len() >= 10 && top[top.len() - 1] - top[0] > 2.0, "top speeds {top:?}");
 }

@@ -4,9 +4,9 @@
 //! noisy.
 
 use super::data::samples_of;
-use parkdiffusion::data::Source;
 use candle_core::{DType, Device};
 use candle_nn::{VarBuilder, VarMap};
+use parkdiffusion::data::Source;
 use parkdiffusion::model::batch::Batch;
 use parkdiffusion::model::{Config, ParkDiffusion};
 use parkdiffusion::sample::{Sample, SplitName};

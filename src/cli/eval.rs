@@ -2,8 +2,8 @@
 //! writes the same figures, `--dump` one line per scored agent.
 
 use super::data::samples_of;
-use parkdiffusion::data::Source;
 use parkdiffusion::baselines::{ConstantVelocity, Ekf};
+use parkdiffusion::data::Source;
 use parkdiffusion::eval::report::{Report, markdown, predictor_report};
 use parkdiffusion::eval::{Scope, evaluate_some};
 use parkdiffusion::model::ParkDiffusion;

@@ -3,8 +3,8 @@
 //! agent-count mix in each split, the share of scored agents standing still, and the EKF on the
 //! validation split against the paper's EKF on real DLP (Table I, ± 25 %).
 
-use parkdiffusion::data::Source;
 use parkdiffusion::baselines::Ekf;
+use parkdiffusion::data::Source;
 use parkdiffusion::eval::{Group, evaluate};
 use parkdiffusion::sample::{BUCKETS, SampleSet, Split, SplitName, bucket_label, bucket_of, build_set, write_cache};
 use parkdiffusion::scene::Class;
@@ -99,7 +99,10 @@ pub fn run(source: &Source, out: &Path, json: Option<&Path>) -> Result<()> {
 }
 
 /// `f` of the agents of each split's samples.
-fn per_split<T>(set: &SampleSet, f: impl Fn(&mut dyn Iterator<Item = &parkdiffusion::sample::AgentSample>) -> T) -> BTreeMap<&'static str, T> {
+fn per_split<T>(
+    set: &SampleSet,
+    f: impl Fn(&mut dyn Iterator<Item = &parkdiffusion::sample::AgentSample>) -> T,
+) -> BTreeMap<&'static str, T> {
     SplitName::PARTS.into_iter().map(|split| (split.name(), f(&mut set.of_split(split).flat_map(|s| &s.agents)))).collect()
 }
 
@@ -126,7 +129,12 @@ fn mix_checks(set: &SampleSet) -> Vec<Check> {
         }
         for (b, paper) in PAPER_MIX.iter().enumerate() {
             let share = 100.0 * counts[b] as f64 / n as f64;
-            checks.push(Check::new(format!("{} samples with {} agents [%]", split.name(), bucket_label(b)), share, paper - 5.0, paper + 5.0));
+            checks.push(Check::new(
+                format!("{} samples with {} agents [%]", split.name(), bucket_label(b)),
+                share,
+                paper - 5.0,
+                paper + 5.0,
+            ));
         }
     }
     checks

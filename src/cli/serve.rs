@@ -38,7 +38,10 @@ pub fn serve(args: ServeArgs) -> Result<()> {
         let split = args.split;
         // Alive at once, ready once the data is loaded (the first start simulates it).
         tokio::task::spawn_blocking(move || {
-            let loaded = datasets.into_iter().map(|d| load_dataset(d, &models, split).map(std::sync::Arc::new)).collect::<Result<Vec<_>>>();
+            let loaded = datasets
+                .into_iter()
+                .map(|d| load_dataset(d, &models, split).map(std::sync::Arc::new))
+                .collect::<Result<Vec<_>>>();
             match loaded {
                 Ok(datasets) => {
                     loading.set_loaded(Loaded { models, datasets });

@@ -1,9 +1,9 @@
 //! `parkdiffusion train`: the two training stages into a checkpoint directory.
 
 use super::data::samples_of;
-use parkdiffusion::sample::SplitName;
-use parkdiffusion::data::Source;
 use parkdiffusion::Result;
+use parkdiffusion::data::Source;
+use parkdiffusion::sample::SplitName;
 use parkdiffusion::train::{TrainConfig, train};
 use std::path::{Path, PathBuf};
 

@@ -15,7 +15,10 @@ use std::path::{Path, PathBuf};
 pub fn load_samples(source: &Source, cfg: &SampleConfig, keep: SplitName) -> Result<(SampleSet, String)> {
     let builtin = source.data.is_none();
     if builtin && source.format != Format::Dlp {
-        return Err(Error::Invalid(format!("{} data needs a directory: there is no built-in set in that format", source.format.name())));
+        return Err(Error::Invalid(format!(
+            "{} data needs a directory: there is no built-in set in that format",
+            source.format.name()
+        )));
     }
     let dir = source.data.clone().unwrap_or_else(|| PathBuf::from(DEFAULT_DATA));
     // The built-in set's split is that of all its recordings, whichever of them exist yet.
@@ -27,7 +30,8 @@ pub fn load_samples(source: &Source, cfg: &SampleConfig, keep: SplitName) -> Res
     if builtin {
         builtin::ensure(&dir, &wanted)?;
     }
-    let cacheable = source.format == Format::Dlp && *cfg == SampleConfig::default() && source.val.is_empty() && source.test.is_empty();
+    let cacheable =
+        source.format == Format::Dlp && *cfg == SampleConfig::default() && source.val.is_empty() && source.test.is_empty();
     let cache = cacheable.then(|| dir.join(cache_name(keep)));
     if let Some(cache) = cache.as_ref().filter(|c| c.exists()) {
         let (set, hash) = read_cache_split(cache, keep)?;

@@ -154,10 +154,12 @@ impl Source {
             .par_iter()
             .map(|name| {
                 let r = match name.split_once('/') {
-                    Some((folder, inner)) if SPLIT_FOLDERS.contains(&folder) => reader.read(&dir.join(folder), inner).map(|mut r| {
-                        r.recording.name = format!("{folder}/{}", r.recording.name);
-                        r
-                    }),
+                    Some((folder, inner)) if SPLIT_FOLDERS.contains(&folder) => {
+                        reader.read(&dir.join(folder), inner).map(|mut r| {
+                            r.recording.name = format!("{folder}/{}", r.recording.name);
+                            r
+                        })
+                    }
                     _ => reader.read(dir, name),
                 };
                 bar.inc(1);

@@ -141,7 +141,10 @@ pub fn markdown(report: &Report) -> String {
     for p in &report.predictors {
         out += &format!("| {} |{}\n", p.predictor, cells(&p.groups, &shown, true));
     }
-    out += &format!("\nMoving agents only (not within {} m of where they are now over the whole window):\n\n", crate::sample::STILL_RADIUS);
+    out += &format!(
+        "\nMoving agents only (not within {} m of where they are now over the whole window):\n\n",
+        crate::sample::STILL_RADIUS
+    );
     out += &header("method", &shown);
     for p in &report.predictors {
         out += &format!("| {} |{}\n", p.predictor, cells(&p.moving, &shown, false));

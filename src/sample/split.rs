@@ -144,11 +144,10 @@ mod tests {
         assert_eq!(split.test, ["DJI_0005", "DJI_0015", "DJI_0025"]);
         assert_eq!(split.train.len(), 24);
         let few = Split::by_tenths(&names(3));
-        assert_eq!((few.train.as_slice(), few.val.as_slice(), few.test.as_slice()), (
-            &["DJI_0001".to_string()][..],
-            &["DJI_0003".to_string()][..],
-            &["DJI_0002".to_string()][..]
-        ));
+        assert_eq!(
+            (few.train.as_slice(), few.val.as_slice(), few.test.as_slice()),
+            (&["DJI_0001".to_string()][..], &["DJI_0003".to_string()][..], &["DJI_0002".to_string()][..])
+        );
         let one = Split::by_tenths(&names(1));
         assert!(one.train.is_empty() && one.test.is_empty() && one.val.len() == 1);
     }
@@ -160,7 +159,10 @@ mod tests {
         assert!(Split::choose(&all, &["DJI_0001".into()], &["DJI_0001".into()]).is_err());
         // Naming the default validation recording for test moves it out of validation.
         let s = Split::choose(&all, &[], &["DJI_0010".into()]).unwrap();
-        assert_eq!((s.val.as_slice(), s.test.as_slice()), (&["DJI_0020".to_string(), "DJI_0030".into()][..], &["DJI_0010".to_string()][..]));
+        assert_eq!(
+            (s.val.as_slice(), s.test.as_slice()),
+            (&["DJI_0020".to_string(), "DJI_0030".into()][..], &["DJI_0010".to_string()][..])
+        );
         assert_eq!(s.train.len(), 27);
     }
 

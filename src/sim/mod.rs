@@ -230,13 +230,21 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
         let whole = first_frame == 0 && truth.states.len() as i64 == frames;
         let start = truth.states[0];
         let still = truth.states.iter().all(|s| {
-            s.speed.abs() <= 0.02 && (s.x - start.x).hypot(s.y - start.y) < 0.01 && crate::scene::geometry::wrap_angle(s.heading - start.heading).abs() < 0.01
+            s.speed.abs() <= 0.02
+                && (s.x - start.x).hypot(s.y - start.y) < 0.01
+                && crate::scene::geometry::wrap_angle(s.heading - start.heading).abs() < 0.01
         });
         let parked = whole && still && a.agent_type.class() == crate::scene::Class::Vehicle;
         if parked {
             let n = seen.states.len() as f64;
             let (x, y) = seen.states.iter().fold((0.0, 0.0), |(x, y), s| (x + s.x / n, y + s.y / n));
-            obstacles.push(crate::scene::Obstacle { agent_type: a.agent_type, size: seen.size, x, y, heading: seen.states[0].heading });
+            obstacles.push(crate::scene::Obstacle {
+                agent_type: a.agent_type,
+                size: seen.size,
+                x,
+                y,
+                heading: seen.states[0].heading,
+            });
             continue;
         }
         // Recorded to the millimetre (and a tenth of a milliradian), as a tracker's output: the

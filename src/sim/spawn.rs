@@ -192,7 +192,8 @@ pub fn handle(world: &mut World, event: Event, stats: &mut SimStats, waiting: &m
         }
         Event::Replan { car } => {
             let (size, lateral) = (world.agents[car].size, world.agents[car].style.lateral);
-            let plan = vehicle::start_of(world, car).and_then(|start| vehicle::plan_arrival(world, &start, size, lateral, false, rng));
+            let plan =
+                vehicle::start_of(world, car).and_then(|start| vehicle::plan_arrival(world, &start, size, lateral, false, rng));
             match plan {
                 Some(plan) => {
                     stats.searches += plan.stall.is_none() as usize;

@@ -10,8 +10,8 @@
 //!
 //! Seeded per recording; applied after the simulation, so the behaviour is unaffected.
 
-use crate::scene::{Class, State, Track};
 use crate::scene::geometry::wrap_angle;
+use crate::scene::{Class, State, Track};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -148,9 +148,8 @@ mod tests {
     use rand::SeedableRng;
 
     fn straight(speed: f64, frames: usize) -> Track {
-        let states = (0..frames)
-            .map(|k| State { x: speed * 0.04 * k as f64, y: 0.0, heading: 0.0, speed, accel: [0.0; 2] })
-            .collect();
+        let states =
+            (0..frames).map(|k| State { x: speed * 0.04 * k as f64, y: 0.0, heading: 0.0, speed, accel: [0.0; 2] }).collect();
         Track { agent_type: AgentType::Car, size: [4.6, 1.9], first_frame: 0, states }
     }
 
@@ -165,9 +164,7 @@ mod tests {
         let noise = Noise::of(Class::Vehicle);
         assert!((sd / noise.along - 1.0).abs() < 0.2, "along-track error sd {sd}");
         // One frame apart the errors are nearly the same; ten correlation times apart, unrelated.
-        let corr = |lag: usize| {
-            errors.iter().zip(&errors[lag..]).map(|(a, b)| a * b).sum::<f64>() / (n - lag as f64) / (sd * sd)
-        };
+        let corr = |lag: usize| errors.iter().zip(&errors[lag..]).map(|(a, b)| a * b).sum::<f64>() / (n - lag as f64) / (sd * sd);
         assert!(corr(1) > 0.9, "lag-1 correlation {}", corr(1));
         assert!(corr(250).abs() < 0.2, "lag-10 s correlation {}", corr(250));
     }
@@ -175,8 +172,9 @@ mod tests {
     #[test]
     fn dropouts_are_bridged_by_straight_lines() {
         let mut rng = rand::rngs::StdRng::seed_from_u64(3);
-        let mut states: Vec<State> =
-            (0..20_000).map(|k| State { x: (k as f64 * 0.01).sin() * 5.0, y: 0.0, heading: 0.0, speed: 0.0, accel: [0.0; 2] }).collect();
+        let mut states: Vec<State> = (0..20_000)
+            .map(|k| State { x: (k as f64 * 0.01).sin() * 5.0, y: 0.0, heading: 0.0, speed: 0.0, accel: [0.0; 2] })
+            .collect();
         let noise = Noise { dropouts_per_min: 30.0, ..Noise::of(Class::Vehicle) };
         let before = states.clone();
         fill_dropouts(&mut states, &noise, 0.04, &mut rng);

@@ -115,7 +115,14 @@ pub struct Arrival {
 
 /// Tasks that take a vehicle of `size`, driving `lateral` metres right of the aisle centres, from
 /// `from` into a free stall; `first` tells an arrival at the gate from a driver planning again.
-pub fn plan_arrival(world: &World, from: &Start, size: [f64; 2], lateral: f64, first: bool, rng: &mut impl Rng) -> Option<Arrival> {
+pub fn plan_arrival(
+    world: &World,
+    from: &Start,
+    size: [f64; 2],
+    lateral: f64,
+    first: bool,
+    rng: &mut impl Rng,
+) -> Option<Arrival> {
     let search = rng.random::<f64>() < if first { SEARCH_FIRST } else { SEARCH_AGAIN };
     let mut stalls: Vec<usize> = (0..world.stalls.len()).filter(|&s| world.stall_taken[s] == search).collect();
     stalls.shuffle(rng);
