@@ -6,7 +6,7 @@ mod cli;
 use clap::Parser;
 
 fn main() {
-    // Small matmuls run faster on one thread (RUST-STACK-NOTES.md): candle's matmuls read
+    // Small matmuls run faster on one thread (measured with `bench`): candle's matmuls read
     // RAYON_NUM_THREADS, so it is set to 1 while rayon's own pool keeps every core for the
     // parallel work across samples. An explicit setting wins.
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {

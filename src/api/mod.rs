@@ -1,4 +1,4 @@
-//! The HTTP API (issue 4): `app(state) -> Router` is the one seam that `serve` and the tests use.
+//! The HTTP API: `app(state) -> Router` is the one seam that `serve` and the tests use.
 //! Resources live one per file ([`health`], [`models`], [`datasets`], [`predict`],
 //! [`evaluations`]); [`dto`] holds the plain request and response types, [`error`] the one
 //! error shape and its status table, [`worker`] the bounded model compute and [`telemetry`] the

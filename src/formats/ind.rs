@@ -1,4 +1,4 @@
-//! The inD drone dataset (levelXdata, FORMATS.md §2): per recording `XX`, `XX_tracks.csv`,
+//! The inD drone dataset (levelXdata): per recording `XX`, `XX_tracks.csv`,
 //! `XX_tracksMeta.csv` and `XX_recordingMeta.csv`, 25 Hz, metres in a local frame whose UTM
 //! origin the recording's meta data gives; headings in degrees; classes car, truck_bus,
 //! pedestrian, bicycle (zero width and length for the last two). The map is the location's

@@ -1,4 +1,4 @@
-//! Lanelet2 maps (OSM XML, FORMATS.md §2): `<node id lat lon>` points, `<way>`s of node
+//! Lanelet2 maps (OSM XML): `<node id lat lon>` points, `<way>`s of node
 //! references with `type` / `subtype` tags, and `<relation type=lanelet>` with `left` / `right`
 //! member ways. Every way with a mapped `type` becomes a polyline in the recording's metric frame;
 //! [`constraint_of`] is the one table from tag to soft or hard.

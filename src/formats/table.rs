@@ -1,4 +1,4 @@
-//! Plain trajectory tables (FORMATS.md §3): whitespace- or tab-separated lines
+//! Plain trajectory tables: whitespace- or tab-separated lines
 //! `frame agent x y [more columns]`, x and y in metres, one file per recording, no map. What the
 //! file does not say comes from [`TableOptions`]: the frame step (inferred when not given: the
 //! smallest step between an agent's consecutive rows), the seconds per step, the agent type

@@ -1,4 +1,4 @@
-//! The diffusion schedule (METHOD-NOTES, after LED): 100 steps, betas linear from 1e-4 to 5e-2,
+//! The diffusion schedule (after LED, Mao et al. 2023): 100 steps, betas linear from 1e-4 to 5e-2,
 //! computed in f64.
 
 pub struct Schedule {
@@ -34,7 +34,7 @@ mod tests {
         let s = super::Schedule::linear(100, 1e-4, 5e-2);
         assert_eq!(s.len(), 100);
         assert!((s.betas[99] - 5e-2).abs() < 1e-12);
-        // The leapfrog starts at step 5: ᾱ_4 ≈ 0.9945 (METHOD-NOTES).
+        // The leapfrog starts at step 5: ᾱ_4 ≈ 0.9945 (as in LED).
         assert!((s.alpha_bars[4] - 0.9945).abs() < 5e-4, "{}", s.alpha_bars[4]);
     }
 }

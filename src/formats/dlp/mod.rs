@@ -1,4 +1,4 @@
-//! The Dragon Lake Parking (DLP) JSON layout (FORMATS.md §1): per recording `DJI_00NN`, five
+//! The Dragon Lake Parking (DLP) JSON layout: per recording `DJI_00NN`, five
 //! files — `_scene.json` (one object) and `_frames`, `_agents`, `_instances`, `_obstacles`
 //! (objects keyed by 40-hex tokens, linked by `prev`/`next`, `""` marking an end). 25 Hz frames.
 //!
