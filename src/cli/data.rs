@@ -2,7 +2,7 @@
 //! `--samples`, or the data source of the data flags.
 
 use parkdiffusion::Result;
-use parkdiffusion::data::{Source, load_samples, read_samples};
+use parkdiffusion::data::{Source, load_samples};
 use parkdiffusion::sample::{SampleSet, SplitName};
 use parkdiffusion::sim::{SimConfig, simulate as run_simulation};
 use std::path::{Path, PathBuf};
@@ -35,7 +35,7 @@ pub fn simulate(out: &Path, recordings: usize, minutes: Option<f64>, seed: u64) 
 /// `samples` when given, else from `source` with its sample settings.
 pub fn samples_of(source: &Source, samples: Option<PathBuf>, keep: SplitName) -> Result<(SampleSet, String)> {
     match samples {
-        Some(file) => read_samples(&file, keep),
+        Some(file) => parkdiffusion::sample::read_cache_split(&file, keep),
         None => load_samples(source, &source.sample_config()?, keep),
     }
 }

@@ -8,7 +8,7 @@ use super::builtin::{self, DEFAULT_DATA};
 use super::source::{Format, Source};
 use crate::sample::{SampleConfig, SampleSet, SplitName, build_set, read_cache_split, write_cache};
 use crate::{Error, Result};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// The samples of `source` built with `cfg` (the paper's, or a served model's settings), with
 /// the samples of split `keep` only, and the content hash that names them.
@@ -57,11 +57,6 @@ pub fn load_samples(source: &Source, cfg: &SampleConfig, keep: SplitName) -> Res
         None => crate::sample::content_hash_of(&set),
     };
     Ok((set.keep(keep), hash))
-}
-
-/// The samples of a cache file, split `keep` only.
-pub fn read_samples(file: &Path, keep: SplitName) -> Result<(SampleSet, String)> {
-    read_cache_split(file, keep)
 }
 
 fn cache_name(keep: SplitName) -> String {

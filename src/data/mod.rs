@@ -6,5 +6,5 @@ pub mod builtin;
 mod load;
 mod source;
 
-pub use load::{load_samples, read_samples};
+pub use load::load_samples;
 pub use source::{Format, Read, Reader, Source};
