@@ -103,7 +103,7 @@ async fn models_and_reports() {
     let (s, v) = json_of(&state, "GET", "/api/v1/models", None).await;
     assert_eq!(s, StatusCode::OK);
     assert!(v[0]["parameters"].as_u64().unwrap() > 1000);
-    assert_eq!(v[0]["config"]["modes"], 3);
+    assert_eq!(v[0]["config"]["architecture"]["modes"], 3);
     assert_eq!(v[0]["provenance"]["data_hash"], "hash");
     assert_eq!(json_of(&state, "GET", "/api/v1/models/tiny/report", None).await.0, StatusCode::OK);
     expect_error(&state, "GET", "/api/v1/models/other/report", None, StatusCode::NOT_FOUND, "not_found", "other").await;

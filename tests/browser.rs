@@ -103,7 +103,7 @@ fn the_demo_draws_an_ind_scene_beside_a_dlp_set() {
     // A tiny model of the inD set, then both sets served, each by its model.
     let (cache, tiny) = (dir.join("ind.bin"), dir.join("ind-tiny"));
     let train_cfg = dir.join("train.json");
-    std::fs::write(&train_cfg, r#"{"dim": 16, "heads": 2, "hidden": 32, "modes": 3, "denoiser_epochs": 1, "initializer_epochs": 1, "samples_per_epoch": 32, "val_samples": 16}"#).unwrap();
+    std::fs::write(&train_cfg, r#"{"model": {"dim": 16, "heads": 2, "hidden": 32, "modes": 3}, "denoiser_epochs": 1, "initializer_epochs": 1, "samples_per_epoch": 32, "val_samples": 16}"#).unwrap();
     run(&["samples", "--format", "ind", "--data", ind.to_str().unwrap(), "--out", cache.to_str().unwrap()]);
     run(&[
         "train",

@@ -129,7 +129,7 @@ fn smoke(name: &str, data: &[&str], sample_config: Option<&str>) -> String {
     let cache = dir.join("samples.bin").display().to_string();
     let model = dir.join("model").display().to_string();
     let train_cfg = dir.join("train.json");
-    std::fs::write(&train_cfg, r#"{"dim": 16, "heads": 2, "hidden": 32, "modes": 3, "batch_size": 8, "denoiser_epochs": 1, "initializer_epochs": 1, "samples_per_epoch": 32, "val_samples": 16}"#).unwrap();
+    std::fs::write(&train_cfg, r#"{"model": {"dim": 16, "heads": 2, "hidden": 32, "modes": 3}, "batch_size": 8, "denoiser_epochs": 1, "initializer_epochs": 1, "samples_per_epoch": 32, "val_samples": 16}"#).unwrap();
     let mut args: Vec<String> = ["samples", "--out", &cache].iter().map(|s| s.to_string()).collect();
     args.extend(data.iter().map(|s| s.to_string()));
     if let Some(cfg) = sample_config {

@@ -6,7 +6,7 @@ use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{Optimizer, VarBuilder, VarMap};
 use parkdiffusion::model::batch::Batch;
 use parkdiffusion::model::kinematics::{G, Kinematics, MU, bound};
-use parkdiffusion::model::{Config, Output, ParkDiffusion};
+use parkdiffusion::model::{Architecture, Config, DenoiserContext, LossWeights, Output, ParkDiffusion};
 use parkdiffusion::sample::{SampleConfig, SampleSet, Split, build_set};
 use parkdiffusion::scene::{AgentType, Class};
 use parkdiffusion::sim::{SimConfig, simulate_recording};
@@ -24,7 +24,10 @@ fn samples() -> SampleSet {
 }
 
 fn tiny(set: &SampleSet) -> Config {
-    Config { dim: 16, heads: 2, hidden: 32, modes: 3, ..Config::new(set.config.clone()) }
+    Config {
+        architecture: Architecture { dim: 16, heads: 2, hidden: 32, modes: 3, ..Default::default() },
+        ..Config::new(set.config.clone())
+    }
 }
 
 fn model(set: &SampleSet) -> (VarMap, ParkDiffusion) {
@@ -86,15 +89,25 @@ fn no_polylines_at_all_is_fine() {
 #[test]
 fn every_weight_receives_a_gradient() {
     let set = samples_of(9);
-    let (varmap, m) = model(&set);
+    for context in [DenoiserContext::Own, DenoiserContext::Shared] {
+        let varmap = VarMap::new();
+        let mut cfg = tiny(&set);
+        cfg.architecture.denoiser_context = context;
+        let m = ParkDiffusion::new(cfg, VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).unwrap();
+        every_weight_learns(&set, &varmap, &m);
+    }
+}
+
+/// Every weight of `m` gets a non-zero gradient from the two stages' losses together.
+fn every_weight_learns(set: &SampleSet, varmap: &VarMap, m: &ParkDiffusion) {
     // Scenes with several agents, so that attention has more than one key to weigh.
     let crowded: Vec<usize> = (0..set.samples.len()).filter(|&i| set.samples[i].agents.len() >= 3).take(4).collect();
     assert_eq!(crowded.len(), 4, "too few crowded scenes to test");
-    let b = batch(&set, &crowded, 64, 48);
+    let b = batch(set, &crowded, 64, 48);
     let n = b.agent_mask.elem_count();
     let t: Vec<usize> = (0..n).map(|i| i % 100).collect();
     let noise = Tensor::randn(0f32, 1.0, (n, 20), &Device::Cpu).unwrap();
-    let loss = (m.denoising_loss(&b, &t, &noise).unwrap() + m.proposal_loss(&b).unwrap()).unwrap();
+    let loss = (m.denoising_loss(&b, &t, &noise).unwrap() + m.proposal_loss(&b, &LossWeights::default()).unwrap()).unwrap();
     let grads = loss.backward().unwrap();
     let data = varmap.data().lock().unwrap();
     let mut missing = Vec::new();
@@ -131,12 +144,12 @@ fn a_short_overfit_lowers_the_loss() {
     let b = batch(&set, &[0, 1], 64, 48);
     let vars: Vec<Var> = varmap.all_vars();
     let mut opt = candle_nn::AdamW::new(vars, candle_nn::ParamsAdamW { lr: 3e-3, ..Default::default() }).unwrap();
-    let first = m.proposal_loss(&b).unwrap().to_scalar::<f32>().unwrap();
+    let first = m.proposal_loss(&b, &LossWeights::default()).unwrap().to_scalar::<f32>().unwrap();
     for _ in 0..40 {
-        let loss = m.proposal_loss(&b).unwrap();
+        let loss = m.proposal_loss(&b, &LossWeights::default()).unwrap();
         opt.backward_step(&loss).unwrap();
     }
-    let last = m.proposal_loss(&b).unwrap().to_scalar::<f32>().unwrap();
+    let last = m.proposal_loss(&b, &LossWeights::default()).unwrap().to_scalar::<f32>().unwrap();
     assert!(last < 0.7 * first, "loss {first} -> {last}");
 }
 
@@ -224,7 +237,8 @@ fn the_shipped_model_loads_and_predicts() {
     use parkdiffusion::train::checkpoint::load_model;
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/parkdiffusion-sim");
     let (m, checkpoint) = load_model(&dir).unwrap();
-    assert!(checkpoint.model.components.map && checkpoint.model.components.types && checkpoint.model.components.kinematics);
+    let c = checkpoint.model.architecture.components;
+    assert!(c.map && c.types && c.kinematics);
     let set = samples();
     assert_eq!(set.config, checkpoint.model.sample, "the shipped model reads the default samples");
     let b = batch(&set, &[0, 1, 2, 3], 64, 48);

@@ -59,7 +59,8 @@ fn the_model_report_holds_every_table() {
     use parkdiffusion::model::Components;
     let set = samples_of(3);
     let base = std::env::temp_dir().join(format!("pd-report-{}", std::process::id()));
-    let vanilla = TrainConfig { components: Components { map: false, types: false, kinematics: false }, ..tiny_training() };
+    let mut vanilla = tiny_training();
+    vanilla.model.components = Components { map: false, types: false, kinematics: false };
     let load = |dir: std::path::PathBuf, cfg: &TrainConfig| {
         train(&set, "hash", cfg, &dir, false).unwrap();
         let (model, checkpoint) = load_model(&dir).unwrap();
@@ -114,4 +115,44 @@ fn training_never_reads_the_test_split() {
     assert_eq!(weights("with"), weights("without"));
     assert_eq!(with.provenance.test_recordings, split.test);
     std::fs::remove_dir_all(base).unwrap();
+}
+
+/// Stage 2 leaves the denoiser exactly as stage 1 trained it — with its own context encoder
+/// (LED) and with the shared one (whose encoder stage 2 does train).
+#[test]
+fn stage_two_never_changes_the_denoiser_or_its_own_context() {
+    use parkdiffusion::model::DenoiserContext;
+    let set = samples();
+    let base = std::env::temp_dir().join(format!("pd-frozen-{}", std::process::id()));
+    for context in [DenoiserContext::Own, DenoiserContext::Shared] {
+        let mut cfg = tiny_training();
+        cfg.model.denoiser_context = context;
+        let stage1 = TrainConfig { initializer_epochs: 0, ..cfg.clone() };
+        let (one, both) = (base.join(format!("{context:?}-1")), base.join(format!("{context:?}-2")));
+        train(&set, "hash", &stage1, &one, false).unwrap();
+        train(&set, "hash", &cfg, &both, false).unwrap();
+        let read = |dir: &std::path::Path| {
+            candle_core::safetensors::load(dir.join("model.safetensors"), &candle_core::Device::Cpu).unwrap()
+        };
+        let (before, after) = (read(&one), read(&both));
+        let values = |t: &candle_core::Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let (mut frozen, mut trained) = (0, 0);
+        for (name, tensor) in &before {
+            let same = values(tensor) == values(&after[name]);
+            if name.starts_with("denoiser.") {
+                assert!(same, "{context:?}: stage 2 changed {name}");
+                frozen += 1;
+            } else if name.starts_with("initializer.") {
+                assert!(!same, "{context:?}: stage 2 did not train {name}");
+                trained += 1;
+            }
+        }
+        let own_context = before.keys().any(|n| n.starts_with("denoiser.context.agent_encoder."));
+        assert_eq!(own_context, context == DenoiserContext::Own);
+        assert!(frozen > 6 && trained > 6);
+        // The shared context is trained in stage 2, so the denoiser sees another context.
+        let shared_changed = before.iter().any(|(n, t)| n.starts_with("agent_encoder.") && values(t) != values(&after[n]));
+        assert!(shared_changed, "{context:?}: stage 2 trains the initializer's context encoder");
+    }
+    std::fs::remove_dir_all(base).ok();
 }

@@ -30,7 +30,7 @@ struct Settings {
 }
 
 fn settings(model: &ServedModel, o: &PredictOptions, field: &str) -> ApiResult<Settings> {
-    let c = &model.model.config;
+    let c = &model.model.config.architecture;
     let modes = o.modes.unwrap_or(c.modes);
     if !(1..=c.modes).contains(&modes) {
         return Err(ApiError::invalid(format!("{field}.modes: {modes} is not in 1..={}", c.modes)));

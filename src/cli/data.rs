@@ -16,7 +16,7 @@ pub fn simulate(out: &Path, recordings: usize, minutes: Option<f64>, seed: u64) 
     let stats = run_simulation(&cfg, out)?;
     let sum = |f: fn(&parkdiffusion::sim::SimStats) -> usize| stats.iter().map(f).sum::<usize>();
     println!(
-        "wrote {recordings} recordings to {} in {:.1} s: {} arrivals, {} departures, {} pedestrians, {} turned away, {} hard stops, {} pedestrians gave up, {} arrivals still waiting at the gate at the end, {} agents stalled at the end",
+        "wrote {recordings} recordings to {} in {:.1} s: {} arrivals, {} departures, {} pedestrians, {} turned away, {} hard stops, {} pedestrians gave up, {} arrivals still waiting at the gate at the end, {} agents stalled at the end, {} searches ({} given up), {} drivers out of patience, {} turned round at a dead end",
         out.display(),
         start.elapsed().as_secs_f64(),
         sum(|s| s.arrivals),
@@ -26,7 +26,11 @@ pub fn simulate(out: &Path, recordings: usize, minutes: Option<f64>, seed: u64) 
         sum(|s| s.hard_stops),
         sum(|s| s.gave_up),
         sum(|s| s.waiting_at_gate),
-        sum(|s| s.stalled_at_end)
+        sum(|s| s.stalled_at_end),
+        sum(|s| s.searches),
+        sum(|s| s.searches_given_up),
+        sum(|s| s.impatient),
+        sum(|s| s.turned_round)
     );
     Ok(())
 }

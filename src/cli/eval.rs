@@ -26,11 +26,14 @@ fn model_predictor<'a>(m: &'a ParkDiffusion, how: &Inference) -> Result<ModelPre
     let p = ModelPredictor::new(m, "model");
     let modes = how.modes.unwrap_or(p.modes);
     let steps = how.steps.unwrap_or(p.steps);
-    if modes == 0 || modes > m.config.modes {
-        return Err(Error::Invalid(format!("--modes: {modes} is not in 1..={} (the trained K)", m.config.modes)));
+    if modes == 0 || modes > m.config.architecture.modes {
+        return Err(Error::Invalid(format!("--modes: {modes} is not in 1..={} (the trained K)", m.config.architecture.modes)));
     }
-    if steps > m.config.diffusion_steps {
-        return Err(Error::Invalid(format!("--steps: {steps} is more than the {} diffusion steps", m.config.diffusion_steps)));
+    if steps > m.config.architecture.diffusion_steps {
+        return Err(Error::Invalid(format!(
+            "--steps: {steps} is more than the {} diffusion steps",
+            m.config.architecture.diffusion_steps
+        )));
     }
     if !(0.0..=100.0).contains(&how.hide_percent) {
         return Err(Error::Invalid(format!("--hide-polylines must be a percentage in [0, 100], not {}", how.hide_percent)));

@@ -9,6 +9,7 @@ use parkdiffusion::baselines::ConstantVelocity;
 use parkdiffusion::data::{Format, Source, load_samples};
 use parkdiffusion::eval::report::{Report, predictor_report};
 use parkdiffusion::eval::{Group, Protocol, Scope, evaluate_some};
+use parkdiffusion::model::Architecture;
 use parkdiffusion::model::predictor::ModelPredictor;
 use parkdiffusion::predict::Predictor;
 use parkdiffusion::sample::{SampleConfig, SplitName};
@@ -19,7 +20,13 @@ use std::sync::atomic::AtomicUsize;
 
 /// The stated default budget: K = 20, 6,000 samples per epoch, 2 + 3 epochs.
 fn default_budget() -> TrainConfig {
-    TrainConfig { modes: 20, denoiser_epochs: 2, initializer_epochs: 3, samples_per_epoch: Some(6000), ..TrainConfig::default() }
+    TrainConfig {
+        model: Architecture { modes: 20, ..Architecture::default() },
+        denoiser_epochs: 2,
+        initializer_epochs: 3,
+        samples_per_epoch: Some(6000),
+        ..TrainConfig::default()
+    }
 }
 
 pub fn run(data: &Path, config: Option<&Path>, out: &Path, json: Option<&Path>) -> Result<()> {
@@ -31,7 +38,7 @@ pub fn run(data: &Path, config: Option<&Path>, out: &Path, json: Option<&Path>) 
     let (set, hash) = load_samples(&source, &SampleConfig::pedestrian_benchmark(), SplitName::All)?;
     train(&set.clone().without(SplitName::Test), &hash, &cfg, out, false)?;
     let (model, _) = parkdiffusion::train::checkpoint::load_model(out)?;
-    let ours = ModelPredictor { modes: 20.min(model.config.modes), ..ModelPredictor::new(&model, "ParkDiffusion") };
+    let ours = ModelPredictor { modes: 20.min(model.config.architecture.modes), ..ModelPredictor::new(&model, "ParkDiffusion") };
     let scope = Scope { split: SplitName::Test, limit: None, protocol: Protocol::Standard };
     let predictors: [&dyn Predictor; 2] = [&ConstantVelocity, &ours];
     let mut reports = Vec::new();

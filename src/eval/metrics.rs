@@ -13,8 +13,11 @@ pub const MISS_THRESHOLD: f64 = 2.0;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AgentScore {
     pub ade_of_best_fde: f64,
-    pub min_ade: f64,
+    /// The smallest ADE over the modes taken independently.
+    pub min_ade_independent: f64,
     pub min_fde: f64,
+    /// Which mode has the lowest FDE (the first of equals).
+    pub best: usize,
 }
 
 impl AgentScore {
@@ -36,11 +39,12 @@ pub fn score(modes: &[Vec<[f32; 2]>], truth: &[[f32; 2]]) -> Option<AgentScore> 
             (ade, err(m[m.len() - 1], truth[truth.len() - 1]))
         })
         .collect();
-    let best = per_mode.iter().min_by(|a, b| a.1.total_cmp(&b.1))?;
+    let (best, &(ade, fde)) = per_mode.iter().enumerate().min_by(|a, b| a.1.1.total_cmp(&b.1.1))?;
     Some(AgentScore {
-        ade_of_best_fde: best.0,
-        min_ade: per_mode.iter().map(|m| m.0).fold(f64::INFINITY, f64::min),
-        min_fde: best.1,
+        ade_of_best_fde: ade,
+        min_ade_independent: per_mode.iter().map(|m| m.0).fold(f64::INFINITY, f64::min),
+        min_fde: fde,
+        best,
     })
 }
 
@@ -49,7 +53,7 @@ pub fn score(modes: &[Vec<[f32; 2]>], truth: &[[f32; 2]]) -> Option<AgentScore> 
 pub struct Accumulator {
     count: usize,
     ade_of_best_fde: f64,
-    min_ade: f64,
+    min_ade_independent: f64,
     min_fde: f64,
     misses: usize,
 }
@@ -71,7 +75,7 @@ impl Accumulator {
     pub fn add(&mut self, s: &AgentScore) {
         self.count += 1;
         self.ade_of_best_fde += s.ade_of_best_fde;
-        self.min_ade += s.min_ade;
+        self.min_ade_independent += s.min_ade_independent;
         self.min_fde += s.min_fde;
         self.misses += s.miss() as usize;
     }
@@ -79,7 +83,7 @@ impl Accumulator {
     pub fn merge(&mut self, o: &Accumulator) {
         self.count += o.count;
         self.ade_of_best_fde += o.ade_of_best_fde;
-        self.min_ade += o.min_ade;
+        self.min_ade_independent += o.min_ade_independent;
         self.min_fde += o.min_fde;
         self.misses += o.misses;
     }
@@ -90,7 +94,7 @@ impl Accumulator {
         (self.count > 0).then(|| Summary {
             agents: self.count,
             min_ade: self.ade_of_best_fde / n,
-            min_ade_independent: self.min_ade / n,
+            min_ade_independent: self.min_ade_independent / n,
             min_fde: self.min_fde / n,
             miss_rate: 100.0 * self.misses as f64 / n,
         })
@@ -108,17 +112,22 @@ mod tests {
         let a = vec![[1.0, 0.0], [2.0, 3.0]];
         let b = vec![[1.0, 1.0], [2.0, 1.0]];
         let s = score(&[a.clone(), b], &truth).unwrap();
-        assert_eq!((s.ade_of_best_fde, s.min_ade, s.min_fde, s.miss()), (1.0, 1.0, 1.0, false));
+        assert_eq!((s.ade_of_best_fde, s.min_ade_independent, s.min_fde, s.miss(), s.best), (1.0, 1.0, 1.0, false, 1));
         // Modes A, D (errors 0.2 and 2.2: ADE 1.2, FDE 2.2) and E (errors 2 and 2.1: ADE 2.05,
         // FDE 2.1): the best-FDE mode is E, the best-ADE mode D — the two conventions part.
         let d = vec![[1.2, 0.0], [2.0, 2.2]];
         let e = vec![[1.0, 2.0], [2.0, 2.1]];
         let s = score(&[a, d, e], &truth).unwrap();
-        assert!((s.ade_of_best_fde - 2.05).abs() < 1e-6 && (s.min_ade - 1.2).abs() < 1e-6 && (s.min_fde - 2.1).abs() < 1e-6);
+        assert!(
+            (s.ade_of_best_fde - 2.05).abs() < 1e-6
+                && (s.min_ade_independent - 1.2).abs() < 1e-6
+                && (s.min_fde - 2.1).abs() < 1e-6
+        );
+        assert_eq!(s.best, 2);
         assert!(s.miss());
         let mut acc = Accumulator::default();
         acc.add(&s);
-        acc.add(&AgentScore { ade_of_best_fde: 0.0, min_ade: 0.0, min_fde: 0.0 });
+        acc.add(&AgentScore { ade_of_best_fde: 0.0, min_ade_independent: 0.0, min_fde: 0.0, best: 0 });
         let sum = acc.summary().unwrap();
         assert_eq!((sum.agents, sum.miss_rate), (2, 50.0));
         assert!((sum.min_fde - 1.05).abs() < 1e-6 && (sum.min_ade - 1.025).abs() < 1e-6);

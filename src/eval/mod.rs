@@ -2,8 +2,10 @@
 //! a split ([`evaluate`]), the paper's tables ([`report`]) and the report shipped with a model
 //! ([`model_report`]).
 
+pub mod feasibility;
 pub mod metrics;
 pub mod model_report;
+pub mod probability;
 pub mod report;
 
 use crate::predict::Predictor;

@@ -106,7 +106,7 @@ fn info(t: &Trained) -> Result<ModelInfo> {
         dir: t.dir.clone(),
         parameters: crate::train::checkpoint::parameter_count(&t.dir)?,
         weights_bytes: bytes,
-        components: c.model.components,
+        components: c.model.architecture.components,
         seed: c.provenance.seed,
         git_commit: c.provenance.git_commit.clone(),
         training: c.training.clone(),
@@ -152,7 +152,7 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
     let ablations = ablations
         .iter()
         .map(|t| {
-            let label = ablation_name(t.checkpoint.model.components);
+            let label = ablation_name(t.checkpoint.model.architecture.components);
             let groups = scored(set, &ModelPredictor::new(&t.model, label))?.groups;
             Ok(AblationRow { row: Row { name: label.into(), groups }, model: info(t)? })
         })

@@ -1,5 +1,5 @@
 //! The agent encoder (paper Sec. III-C, "Agent Encoder"): each agent's history, projected by a
-//! linear layer and refined by two transformer encoder layers attending across the agents of the
+//! linear layer and refined by transformer encoder layers (two in the paper) attending across the agents of the
 //! sample (masked, so that agents interact and padding does not), with a residual; beside it a
 //! spatio-temporal branch, a Conv1d over the steps followed by a GRU. The two are concatenated
 //! and projected to the model width: e_a.
@@ -24,9 +24,10 @@ pub struct AgentEncoder {
 }
 
 impl AgentEncoder {
-    pub fn new(history: usize, dim: usize, heads: usize, vb: VarBuilder) -> Result<AgentEncoder> {
+    pub fn new(history: usize, dim: usize, heads: usize, layers: usize, vb: VarBuilder) -> Result<AgentEncoder> {
         let input = FEATURES + 1;
-        let layers = (0..2).map(|i| EncoderLayer::new(dim, heads, 2 * dim, vb.pp(format!("layer{i}")))).collect::<Result<_>>()?;
+        let layers =
+            (0..layers).map(|i| EncoderLayer::new(dim, heads, 2 * dim, vb.pp(format!("layer{i}")))).collect::<Result<_>>()?;
         Ok(AgentEncoder {
             project: linear(history * input, dim, vb.pp("project"))?,
             layers,

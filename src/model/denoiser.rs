@@ -32,14 +32,17 @@ pub struct Denoiser {
 }
 
 impl Denoiser {
-    /// `values` = T_f · 2, `context` = the width of C.
-    pub fn new(values: usize, hidden: usize, context: usize, vb: VarBuilder) -> Result<Denoiser> {
+    /// `values` = T_f · 2, `context` = the width of C, `depth` ≥ 2 layers.
+    pub fn new(values: usize, hidden: usize, context: usize, depth: usize, vb: VarBuilder) -> Result<Denoiser> {
         let c = context + 3;
-        let layers = vec![
-            Squash::new(values, hidden, c, vb.pp("squash0"))?,
-            Squash::new(hidden, hidden, c, vb.pp("squash1"))?,
-            Squash::new(hidden, values, c, vb.pp("squash2"))?,
-        ];
+        let depth = depth.max(2);
+        let layers = (0..depth)
+            .map(|i| {
+                let input = if i == 0 { values } else { hidden };
+                let output = if i + 1 == depth { values } else { hidden };
+                Squash::new(input, output, c, vb.pp(format!("squash{i}")))
+            })
+            .collect::<Result<_>>()?;
         Ok(Denoiser { layers })
     }
 

@@ -4,14 +4,17 @@
 //! (built from a `VarMap`) and inference (from safetensors); the names given to `vb.pp` are the
 //! checkpoint keys. Knows nothing of files or HTTP.
 //!
-//! Context C = type-modulated, map-fused agent features; it is computed once per scene and shared
-//! by the initializer and the denoiser (a deviation from LED, which gives each its own encoder:
-//! on a CPU the context dominates the cost). Trajectories are positions relative to each agent's
-//! current position in the ego frame, scaled by [`Y_SCALE`] inside the diffusion.
+//! Context C = type-modulated, map-fused agent features ([`context`]). LED gives the denoiser a
+//! context encoder of its own, trained with it in stage 1 and frozen with it in stage 2
+//! ([`DenoiserContext::Own`]); [`DenoiserContext::Shared`] computes one context per scene for both
+//! (cheaper on a CPU, where the context dominates the cost, but stage 2 then changes what the
+//! frozen denoiser sees). Trajectories are positions relative to each agent's current position in
+//! the ego frame, scaled by [`Y_SCALE`] inside the diffusion.
 
 pub mod agent_encoder;
 pub mod batch;
 pub mod blocks;
+pub mod context;
 pub mod denoiser;
 pub mod initializer;
 pub mod kinematics;
@@ -22,17 +25,15 @@ pub mod type_embedding;
 
 use crate::sample::SampleConfig;
 use crate::scene::{AgentType, Class};
-use agent_encoder::AgentEncoder;
 use batch::Batch;
 use candle_core::{D, DType, Result, Tensor};
 use candle_nn::VarBuilder;
+use context::ContextEncoder;
 use denoiser::Denoiser;
 use initializer::Initializer;
 use kinematics::Kinematics;
-use map_encoder::MapEncoder;
 use schedule::Schedule;
 use serde::{Deserialize, Serialize};
-use type_embedding::TypeEmbedding;
 
 /// Metres to the diffusion's units.
 pub const Y_SCALE: f64 = 0.1;
@@ -46,15 +47,33 @@ pub struct Components {
     pub kinematics: bool,
 }
 
+/// Which context the denoiser is conditioned on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DenoiserContext {
+    /// Its own encoder, trained in stage 1 and frozen in stage 2 (LED).
+    Own,
+    /// The initializer's encoder, computed once per scene and trained in both stages.
+    Shared,
+}
+
+/// The whole architecture: every width, depth, head count, K and the diffusion schedule.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Config {
-    pub sample: SampleConfig,
+#[serde(default, deny_unknown_fields)]
+pub struct Architecture {
     pub components: Components,
+    pub denoiser_context: DenoiserContext,
     /// Model width.
     pub dim: usize,
     pub heads: usize,
+    /// Transformer encoder layers of the agent encoder.
+    pub encoder_layers: usize,
     /// Width of the initializer's and the denoiser's hidden layers.
     pub hidden: usize,
+    /// Concat-squash layers of the denoiser (at least 2).
+    pub denoiser_layers: usize,
+    /// Width of the pedestrians' neural ODE.
+    pub ode_hidden: usize,
     /// K, the number of modes (an inference-time setting up to this trained value).
     pub modes: usize,
     pub diffusion_steps: usize,
@@ -64,14 +83,17 @@ pub struct Config {
     pub leapfrog_steps: usize,
 }
 
-impl Config {
-    pub fn new(sample: SampleConfig) -> Config {
-        Config {
-            sample,
+impl Default for Architecture {
+    fn default() -> Architecture {
+        Architecture {
             components: Components { map: true, types: true, kinematics: true },
+            denoiser_context: DenoiserContext::Own,
             dim: 64,
             heads: 4,
+            encoder_layers: 2,
             hidden: 128,
+            denoiser_layers: 3,
+            ode_hidden: 32,
             modes: 6,
             diffusion_steps: 100,
             beta_start: 1e-4,
@@ -81,11 +103,42 @@ impl Config {
     }
 }
 
+/// A model's configuration (`config.json` of a checkpoint): the samples it reads and its
+/// architecture.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Config {
+    pub sample: SampleConfig,
+    pub architecture: Architecture,
+}
+
+impl Config {
+    pub fn new(sample: SampleConfig) -> Config {
+        Config { sample, architecture: Architecture::default() }
+    }
+}
+
+/// The weights of the stage-2 loss (LED's, plus the paper's cross-entropy).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LossWeights {
+    /// The min-over-K step-weighted distance (LED: 50).
+    pub distance: f64,
+    /// The uncertainty term exp(−logvar)·d̄ + logvar (LED: 1).
+    pub variance: f64,
+    /// The cross-entropy of the mode probabilities against the best mode.
+    pub probability: f64,
+}
+
+impl Default for LossWeights {
+    fn default() -> LossWeights {
+        LossWeights { distance: 50.0, variance: 1.0, probability: 1.0 }
+    }
+}
+
 pub struct ParkDiffusion {
     pub config: Config,
-    agents: AgentEncoder,
-    map: Option<MapEncoder>,
-    types: Option<TypeEmbedding>,
+    context: ContextEncoder,
+    /// The denoiser's own context encoder ([`DenoiserContext::Own`]).
+    denoiser_context: Option<ContextEncoder>,
     initializer: Initializer,
     kinematics: Option<Kinematics>,
     denoiser: Denoiser,
@@ -100,30 +153,43 @@ pub struct Output {
 
 impl ParkDiffusion {
     pub fn new(config: Config, vb: VarBuilder) -> Result<ParkDiffusion> {
-        let (s, c) = (&config.sample, config.components);
-        let (dim, hidden, values) = (config.dim, config.hidden, s.future * 2);
+        let (s, m) = (&config.sample, &config.architecture);
+        let (dim, hidden, values) = (m.dim, m.hidden, s.future * 2);
+        let own = m.denoiser_context == DenoiserContext::Own;
         Ok(ParkDiffusion {
-            agents: AgentEncoder::new(s.history, dim, config.heads, vb.pp("agent_encoder"))?,
-            map: c.map.then(|| MapEncoder::new(s.polyline_points, dim, config.heads, vb.pp("map_encoder"))).transpose()?,
-            types: c.types.then(|| TypeEmbedding::new(dim, vb.pp("type_embedding"))).transpose()?,
-            initializer: Initializer::new(dim, hidden, config.modes, s.future, vb.pp("initializer"))?,
-            kinematics: c.kinematics.then(|| Kinematics::new(32, s.dt, vb.pp("kinematics"))).transpose()?,
-            denoiser: Denoiser::new(values, hidden, dim, vb.pp("denoiser"))?,
-            schedule: Schedule::linear(config.diffusion_steps, config.beta_start, config.beta_end),
+            context: ContextEncoder::new(&config, vb.clone())?,
+            denoiser_context: own.then(|| ContextEncoder::new(&config, vb.pp("denoiser").pp("context"))).transpose()?,
+            initializer: Initializer::new(dim, hidden, m.modes, s.future, vb.pp("initializer"))?,
+            kinematics: m.components.kinematics.then(|| Kinematics::new(m.ode_hidden, s.dt, vb.pp("kinematics"))).transpose()?,
+            denoiser: Denoiser::new(values, hidden, dim, m.denoiser_layers, vb.pp("denoiser"))?,
+            schedule: Schedule::linear(m.diffusion_steps, m.beta_start, m.beta_end),
             config,
         })
     }
 
-    /// The context C [b, a, dim].
-    pub fn context(&self, b: &Batch) -> Result<Tensor> {
-        let mut e = self.agents.forward(&b.features, &b.step_mask, &b.agent_mask)?;
-        if let Some(map) = &self.map {
-            e = map.forward(&e, &b.soft, &b.soft_mask, &b.hard, &b.hard_mask)?;
+    /// The contexts [b, a, dim] of the initializer and of the denoiser (the same tensor when
+    /// shared).
+    pub fn contexts(&self, b: &Batch) -> Result<(Tensor, Tensor)> {
+        let own = self.context.forward(b)?;
+        let denoiser = self.denoiser_context.as_ref().map(|c| c.forward(b)).transpose()?;
+        Ok((own.clone(), denoiser.unwrap_or(own)))
+    }
+
+    /// The denoiser's context [b, a, dim].
+    pub fn denoiser_context(&self, b: &Batch) -> Result<Tensor> {
+        self.denoiser_context.as_ref().unwrap_or(&self.context).forward(b)
+    }
+
+    /// Whether training stage `stage` (1 or 2) updates the weight named `name`: stage 1 the
+    /// denoiser with its context, stage 2 everything else (the denoiser, and its own context,
+    /// stay frozen).
+    pub fn trains(&self, name: &str, stage: u8) -> bool {
+        let denoiser = name.starts_with("denoiser.");
+        let shared_context = self.denoiser_context.is_none() && ContextEncoder::owns(name);
+        match stage {
+            1 => denoiser || shared_context,
+            _ => !denoiser,
         }
-        if let Some(types) = &self.types {
-            e = types.forward(&e, &b.types)?;
-        }
-        Ok(e)
     }
 
     /// The current position [b, a, 2] and velocity vector [b, a, 2] of every agent.
@@ -141,16 +207,18 @@ impl ParkDiffusion {
         table.index_select(&types.flatten_all()?, 0)?.reshape(types.shape())
     }
 
-    /// The initializer's K proposals (relative positions [b, a, K, T_f, 2]) and logits [b, a, K].
-    pub fn propose(&self, b: &Batch, context: &Tensor) -> Result<(Tensor, Tensor)> {
-        let (raw, logits) = self.initializer.forward(context)?;
-        let Some(kin) = &self.kinematics else { return Ok((raw, logits)) };
-        let (bs, a, k, t, _) = raw.dims5()?;
-        let u = raw.reshape((bs * a, k, t, 2))?;
+    /// The initializer's proposal, its K candidates turned into relative positions
+    /// [b, a, K, T_f, 2] by the kinematic layers (when on).
+    pub fn propose(&self, b: &Batch, context: &Tensor) -> Result<initializer::Proposal> {
+        let proposal = self.initializer.forward(context)?;
+        let Some(kin) = &self.kinematics else { return Ok(proposal) };
+        let (bs, a, k, t, _) = proposal.candidates.dims5()?;
+        let u = proposal.candidates.reshape((bs * a, k, t, 2))?;
         let (_, velocity) = self.now(b)?;
         let mass = kin.point_mass(&u, &velocity.reshape((bs * a, 2))?)?;
         let walk = kin.pedestrian(&u)?;
-        Ok((self.by_class(b, &walk, &mass)?.reshape((bs, a, k, t, 2))?, logits))
+        let candidates = self.by_class(b, &walk, &mass)?.reshape((bs, a, k, t, 2))?;
+        Ok(initializer::Proposal { candidates, ..proposal })
     }
 
     /// `walk` for pedestrians, `mass` for the rest (both [b·a, K, T_f, 2]).
@@ -191,13 +259,14 @@ impl ParkDiffusion {
     /// K trajectories and probabilities for every agent of the batch, with `steps` denoising
     /// steps (the trained `leapfrog_steps` by default).
     pub fn predict(&self, b: &Batch, steps: Option<usize>) -> Result<Output> {
-        let context = self.context(b)?;
-        let (proposals, logits) = self.propose(b, &context)?;
-        let refined = self.refine(&proposals, &context, steps.unwrap_or(self.config.leapfrog_steps))?;
+        let (context, denoiser_context) = self.contexts(b)?;
+        let proposal = self.propose(b, &context)?;
+        let refined =
+            self.refine(&proposal.candidates, &denoiser_context, steps.unwrap_or(self.config.architecture.leapfrog_steps))?;
         let refined = self.bounded(b, refined)?;
         let (position, _) = self.now(b)?;
         let trajectories = refined.broadcast_add(&position.unsqueeze(2)?.unsqueeze(2)?)?;
-        Ok(Output { trajectories, probabilities: candle_nn::ops::softmax(&logits, D::Minus1)? })
+        Ok(Output { trajectories, probabilities: candle_nn::ops::softmax(&proposal.logits, D::Minus1)? })
     }
 
     /// Agents scored in training: real, with a wholly known future [b, a] (1 or 0).
@@ -217,7 +286,7 @@ impl ParkDiffusion {
     /// (mean squared error over the scored agents). `t` and `noise` come from the caller's seeded
     /// generator: `t` [b·a] step indices, `noise` [b·a, T_f·2].
     pub fn denoising_loss(&self, b: &Batch, t: &[usize], noise: &Tensor) -> Result<Tensor> {
-        let context = self.context(b)?;
+        let context = self.denoiser_context(b)?;
         let (bs, a, tf, _) = b.target.dims4()?;
         let n = bs * a;
         let y0 = (self.truth(b)?.reshape((n, tf * 2))? * Y_SCALE)?;
@@ -233,27 +302,31 @@ impl ParkDiffusion {
         masked_mean(&per_agent, &Self::scored(b)?.flatten_all()?)
     }
 
-    /// Stage 2 (denoiser frozen by the caller): the smallest over K of the step-weighted mean
-    /// distance to the ground truth (weights from 2.0 at the first step down to 0.1 at the last,
-    /// as LED), plus the cross-entropy of the mode probabilities against the best mode.
-    pub fn proposal_loss(&self, b: &Batch) -> Result<Tensor> {
-        let context = self.context(b)?;
-        let (proposals, logits) = self.propose(b, &context)?;
-        let refined = self.refine(&proposals, &context, self.config.leapfrog_steps)?;
+    /// Stage 2 (denoiser frozen by the caller), LED's loss plus the paper's cross-entropy:
+    /// `distance` × the smallest over K of the step-weighted mean distance to the ground truth
+    /// (weights from 2.0 at the first step down to 0.1 at the last), `variance` × the uncertainty
+    /// term exp(−logvar)·d̄ + logvar (d̄ the mean distance over modes and steps), and
+    /// `probability` × the cross-entropy of the mode probabilities against the best mode.
+    pub fn proposal_loss(&self, b: &Batch, weights: &LossWeights) -> Result<Tensor> {
+        let (context, denoiser_context) = self.contexts(b)?;
+        let proposal = self.propose(b, &context)?;
+        let refined = self.refine(&proposal.candidates, &denoiser_context, self.config.architecture.leapfrog_steps)?;
         let (bs, a, k, t, _) = refined.dims5()?;
         let truth = self.truth(b)?.unsqueeze(2)?;
         let distance = (refined.broadcast_sub(&truth)?.sqr()?.sum(D::Minus1)? + 1e-9)?.sqrt()?;
         let w: Vec<f32> = (0..t).map(|i| (2.0 - 1.9 * i as f64 / (t - 1).max(1) as f64) as f32).collect();
-        let weights = Tensor::from_vec(w, t, refined.device())?;
-        let per_mode = distance.broadcast_mul(&weights)?.mean(D::Minus1)?;
+        let steps = Tensor::from_vec(w, t, refined.device())?;
+        let per_mode = distance.broadcast_mul(&steps)?.mean(D::Minus1)?;
         let best = per_mode.min(D::Minus1)?;
         let target = per_mode.argmin(D::Minus1)?;
-        let log_probs = candle_nn::ops::log_softmax(&logits, D::Minus1)?;
+        let log_probs = candle_nn::ops::log_softmax(&proposal.logits, D::Minus1)?;
         let picked = log_probs.reshape((bs * a, k))?.gather(&target.reshape((bs * a, 1))?, 1)?.reshape((bs, a))?;
-        let scored = Self::scored(b)?;
-        let regression = masked_mean(&best.flatten_all()?, &scored.flatten_all()?)?;
-        let classification = masked_mean(&picked.neg()?.flatten_all()?, &scored.flatten_all()?)?;
-        regression + classification
+        let spread = distance.mean(D::Minus1)?.mean(D::Minus1)?;
+        let logvar = &proposal.log_variance;
+        let uncertainty = (logvar.neg()?.exp()?.mul(&spread)? + logvar)?;
+        let scored = Self::scored(b)?.flatten_all()?;
+        let term = |x: &Tensor, weight: f64| masked_mean(&x.flatten_all()?, &scored)? * weight;
+        (term(&best, weights.distance)? + term(&uncertainty, weights.variance)?)? + term(&picked.neg()?, weights.probability)?
     }
 }
 

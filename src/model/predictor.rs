@@ -29,7 +29,7 @@ fn visible(sample: &Sample, id: u32, hard: bool, hide: f64) -> bool {
 
 impl<'a> ModelPredictor<'a> {
     pub fn new(model: &'a ParkDiffusion, name: &str) -> ModelPredictor<'a> {
-        let (modes, steps) = (model.config.modes, model.config.leapfrog_steps);
+        let (modes, steps) = (model.config.architecture.modes, model.config.architecture.leapfrog_steps);
         ModelPredictor { model, modes, steps, hide: 0.0, name: name.to_string() }
     }
 

@@ -80,6 +80,7 @@ impl World<'_> {
             }
             self.stand(i);
             self.agents[i].stuck += DT;
+            self.agents[i].held += DT;
             return true;
         }
         let sign = if path.reverse { -1.0 } else { 1.0 };
@@ -91,6 +92,7 @@ impl World<'_> {
             (false, true) => agent.stuck + DT,
             (false, false) => agent.stuck,
         };
+        agent.held = if v_new > 0.5 || s_new >= length { 0.0 } else { agent.held + DT };
         // Where it could still stop — and, held up for a while, the next metres of its way, so
         // that pedestrians clear them instead of standing in them.
         let stop = v_new * v_new / (2.0 * MAX_BRAKE) + if agent.stuck > PATIENCE { 2.5 } else { 0.5 };
@@ -149,6 +151,8 @@ impl World<'_> {
         let mine = self.zones.iter().position(|z| z.alive && z.holder == i).unwrap_or(if committed { 0 } else { usize::MAX });
         // A zone announced around a vehicle already in it does not hold that vehicle back.
         let here = bounds(&me.footprint());
+        // Held up beyond their patience (a gridlock), drivers stop waiting their turn.
+        let bold = me.held > me.style.patience;
         let mut reached = Vec::new();
         let mut blocked = None;
         let mut d = 0.1;
@@ -158,21 +162,25 @@ impl World<'_> {
             let f = rectangle(q.x + 0.3 * q.theta.cos(), q.y + 0.3 * q.theta.sin(), path.heading(s + d), size[0], size[1]);
             let fb = bounds(&f);
             let other_zone = self.zones.iter().enumerate().any(|(k, z)| {
-                z.alive && z.holder != i && (z.started || k < mine) && boxes_meet(&z.rect, &fb) && !boxes_meet(&z.rect, &here)
+                z.alive
+                    && z.holder != i
+                    && (z.started || (k < mine && !bold))
+                    && boxes_meet(&z.rect, &fb)
+                    && !boxes_meet(&z.rect, &here)
             });
             let hit = nearby
                 .iter()
                 .filter(|(o, _)| near(&f, o) && rectangles_overlap(&f, o))
                 .map(|(_, ped)| *ped)
                 .reduce(|a, b| a && b);
-            let crossing = self.junctions.iter().any(|j| j.swept(&f, i));
+            let crossing = !bold && self.junctions.iter().any(|j| j.swept(&f, i));
             if other_zone || crossing || hit.is_some() {
                 blocked = Some((d, !other_zone && !crossing && hit == Some(true)));
                 break;
             }
             let at_junctions: Vec<usize> =
                 (0..self.junctions.len()).filter(|&j| boxes_meet(&self.junctions[j].rect, &fb)).collect();
-            if !manoeuvring && !at_junctions.iter().all(|&j| reached.contains(&j) || self.try_cross(i, j, path, s + d)) {
+            if !manoeuvring && !at_junctions.iter().all(|&j| reached.contains(&j) || self.try_cross(i, j, path, s + d, bold)) {
                 blocked = Some((d, false));
                 break;
             }

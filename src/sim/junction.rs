@@ -1,8 +1,9 @@
 //! Junctions of the aisles, columns and entrance road. A vehicle crosses a junction only when
 //! the area it will sweep there does not meet the sweep of a vehicle already crossing, no other
 //! vehicle stands in it, and it can get wholly out behind the traffic ahead ("don't block the
-//! box") — so vehicles whose ways do not meet cross together, and queues never lock each other
-//! in a circle. Pedestrians cross junctions freely; vehicles yield to them as they go.
+//! box") — so vehicles whose ways do not meet cross together, and queues rarely lock each other
+//! in a circle; where they do, a driver held up beyond their patience goes as soon as the way
+//! itself is clear. Pedestrians cross junctions freely; vehicles yield to them as they go.
 
 use super::path::{Path, near};
 use super::statics::bounds;
@@ -58,8 +59,9 @@ impl World<'_> {
     }
 
     /// Lets vehicle `i`, which reaches junction `j` at arc length `from` of `path`, cross now if
-    /// it may; returns whether it is (now) crossing.
-    pub(super) fn try_cross(&mut self, i: usize, j: usize, path: &Path, from: f64) -> bool {
+    /// it may (or, `bold`, whatever the others are doing: only the bodies themselves then stop
+    /// it); returns whether it is (now) crossing.
+    pub(super) fn try_cross(&mut self, i: usize, j: usize, path: &Path, from: f64, bold: bool) -> bool {
         if self.junctions[j].crossed_by(i) {
             return true;
         }
@@ -84,6 +86,10 @@ impl World<'_> {
         let end = (exit + size[0]).min(length);
         let sweep: Vec<[Point; 4]> = (0..=((end - start) / 0.25) as usize).map(|k| body(start + k as f64 * 0.25, true)).collect();
         let junction = &self.junctions[j];
+        if bold {
+            self.junctions[j].crossings.push(Crossing { agent: i, sweep, entered: false });
+            return true;
+        }
         if junction.crossings.iter().any(|c| sweeps_meet(&c.sweep, &sweep)) {
             return false;
         }
@@ -132,9 +138,11 @@ impl World<'_> {
         true
     }
 
-    /// Marks the junctions vehicle `i` has entered and ends the crossings it has completed.
+    /// Marks the junctions vehicle `i` has entered, gives back the part of each sweep it has
+    /// passed (followers may close up behind it), and ends the crossings it has completed.
     pub(super) fn update_crossings(&mut self, i: usize) {
-        let fb = bounds(&self.agents[i].footprint());
+        let body = self.agents[i].footprint();
+        let fb = bounds(&body);
         for junction in &mut self.junctions {
             let inside = boxes_meet(&junction.rect, &fb);
             junction.crossings.retain_mut(|c| {
@@ -142,6 +150,9 @@ impl World<'_> {
                     return true;
                 }
                 c.entered |= inside;
+                if let Some(k) = c.sweep.iter().position(|f| near(f, &body) && rectangles_overlap(f, &body)) {
+                    c.sweep.drain(..k);
+                }
                 !c.entered || inside
             });
         }

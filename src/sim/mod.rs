@@ -97,6 +97,10 @@ pub struct SimStats {
     /// driver gave up and drove out of the lot.
     pub searches: usize,
     pub searches_given_up: usize,
+    /// Drivers who gave up on a stall after standing held up beyond their patience, and
+    /// drivers who turned round at the dead end of an aisle.
+    pub impatient: usize,
+    pub turned_round: usize,
 }
 
 /// The name of recording `index` (0-based): DJI_0001, DJI_0002, …
@@ -160,6 +164,7 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
         frame: -warmup,
         hard_stops: 0,
         gave_up: 0,
+        impatient: 0,
     };
     let mut stats = SimStats::default();
     // Some recordings are busier than others, as at different times of day; the levels are
@@ -212,7 +217,7 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
             }
         });
     }
-    (stats.hard_stops, stats.gave_up) = (world.hard_stops, world.gave_up);
+    (stats.hard_stops, stats.gave_up, stats.impatient) = (world.hard_stops, world.gave_up, world.impatient);
     stats.waiting_at_gate = arrivals.len() - next_arrival;
     stats.stalled_at_end =
         world.agents.iter().filter(|a| a.active && a.speed == 0.0 && matches!(a.tasks.front(), Some(Task::Follow(..)))).count();

@@ -7,13 +7,15 @@
 use super::path::Path;
 use super::roads::offset_right;
 use super::world::World;
-use crate::lot::{AISLE_Y, COLUMN_X, Stall};
+use crate::lot::{AISLE_Y, COLUMN_X, ENTRANCE_X, Stall};
 use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
 use rand::Rng;
 
 /// Footpaths run this far from the aisle centre lines (less in the narrow west column).
 const WALK_OFFSET: f64 = 2.95;
 const WALK_OFFSET_WEST: f64 = 2.6;
+/// Along the entrance road pedestrians keep to its sidewalks, clear of both lanes.
+const WALK_OFFSET_ENTRANCE: f64 = 4.7;
 
 #[derive(Clone, Copy, Debug)]
 pub enum Place {
@@ -83,8 +85,16 @@ pub fn plan_walk(world: &World, from: Place, to: Place, lateral: f64, rng: &mut 
         }
         best?.1
     };
-    let west = |a: Point, b: Point| (a[0] - COLUMN_X[0]).abs() < 0.5 && (b[0] - COLUMN_X[0]).abs() < 0.5;
-    let line = offset_right(&centre, |a, b| if west(a, b) { WALK_OFFSET_WEST } else { WALK_OFFSET + lateral }.max(1.8));
+    let along = |a: Point, b: Point, x: f64| (a[0] - x).abs() < 0.5 && (b[0] - x).abs() < 0.5;
+    let line = offset_right(&centre, |a, b| {
+        if along(a, b, COLUMN_X[0]) {
+            WALK_OFFSET_WEST
+        } else if along(a, b, ENTRANCE_X) && a[1].min(b[1]) > AISLE_Y[0] - 1.0 {
+            WALK_OFFSET_ENTRANCE + 0.3 * lateral
+        } else {
+            (WALK_OFFSET + lateral).max(1.8)
+        }
+    });
     // Corners cut in a curve, and a gentle weave.
     let smooth = Path::through(&line, rng.random_range(1.0..5.0));
     let (amplitude, wavelength, phase) = (rng.random_range(0.0..0.2), rng.random_range(12.0..30.0), rng.random_range(0.0..6.3));
@@ -97,17 +107,14 @@ pub fn plan_walk(world: &World, from: Place, to: Place, lateral: f64, rng: &mut 
         .collect();
     // To and from a car: straight across the aisle, leaving or joining the footpath some metres
     // before it (a diagonal crossing), from the door where there is room.
+    // From and to a lot edge or the entrance: on the footpath itself.
     if let Place::Stall(_) = to {
         cut_towards(&mut points, p1, rng.random_range(3.0..10.0));
-    } else {
-        points.push(p1);
     }
     if let Place::Stall(_) = from {
         points.reverse();
         cut_towards(&mut points, p0, rng.random_range(3.0..10.0));
         points.reverse();
-    } else {
-        points.insert(0, p0);
     }
     let mut points = keep_clear(world, &densify(&points, 0.4));
     for (place, front) in [(from, true), (to, false)] {

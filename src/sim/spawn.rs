@@ -43,7 +43,8 @@ pub fn gate_clear(world: &World) -> bool {
     let gate = world.roads.points[world.roads.gate];
     let lane = [gate[0] - vehicle::LANE_OFFSET, gate[1] - 2.0];
     world.agents.iter().filter(|a| a.active).all(|a| {
-        let reach = if a.role == Role::Vehicle { 5.5 } else { 3.5 };
+        // Pedestrians on the sidewalk beside the lane do not hold a car back.
+        let reach = if a.role == Role::Vehicle { 5.5 } else { 2.5 };
         (a.x - lane[0]).hypot(a.y - lane[1]) > reach
     })
 }
@@ -187,7 +188,7 @@ pub fn handle(world: &mut World, event: Event, stats: &mut SimStats, waiting: &m
                     stats.searches_given_up += 1;
                     world.agents[car].tasks = tasks.into();
                 }
-                None => world.agents[car].tasks = vehicle::pull_up(&world.agents[car], 2.0).into(),
+                None => stand_or_turn(world, car, 2.0, stats),
             }
         }
         Event::Replan { car } => {
@@ -210,7 +211,7 @@ pub fn handle(world: &mut World, event: Event, stats: &mut SimStats, waiting: &m
                         stats.searches_given_up += 1;
                         world.agents[car].tasks = tasks.into();
                     }
-                    (None, None) => world.agents[car].tasks = vehicle::pull_up(&world.agents[car], 5.0).into(),
+                    (None, None) => stand_or_turn(world, car, 5.0, stats),
                     _ => world.agents[car].tasks.extend([Task::Wait(5.0), Task::Replan]),
                 },
             }
@@ -224,4 +225,17 @@ pub fn handle(world: &mut World, event: Event, stats: &mut SimStats, waiting: &m
             None => world.agents[car].tasks.push_back(Task::Wait(f64::INFINITY)),
         },
     }
+}
+
+/// A searching driver with nowhere to go from here turns round at a dead end, or else pulls up
+/// and plans again after `seconds`.
+fn stand_or_turn(world: &mut World, car: usize, seconds: f64, stats: &mut SimStats) {
+    let tasks = match vehicle::turn_around(world, car) {
+        Some(tasks) => {
+            stats.turned_round += 1;
+            tasks
+        }
+        None => vehicle::pull_up(&world.agents[car], seconds),
+    };
+    world.agents[car].tasks = tasks.into();
 }

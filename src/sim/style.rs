@@ -2,7 +2,8 @@
 //! that a recording stays deterministic for a seed.
 //! - Drivers: desired speed, how hard they speed up and brake, how far right of the aisle centre
 //!   they keep, how far before a pedestrian they stop, how often they hesitate (slow down to a
-//!   creep for a moment, as when reading the lot), and a desired speed that drifts over time.
+//!   creep for a moment, as when reading the lot), a desired speed that drifts over time, and
+//!   how long they wait, held up on the way to a stall, before trying another.
 //! - Pedestrians: walking speed (log-normal around 1.25 m/s), a speed that drifts, how gently
 //!   they start and stop, and how far from the aisle they walk.
 
@@ -24,6 +25,9 @@ pub struct Style {
     pub margin: f64,
     /// Hesitations per minute of driving (vehicles).
     pub hesitations_per_min: f64,
+    /// Seconds a driver on the way to a stall stands held up before giving up on it and
+    /// planning again (vehicles; pedestrians never).
+    pub patience: f64,
     /// The desired speed's relative drift: standard deviation and correlation time (s).
     drift_sd: f64,
     drift_tau: f64,
@@ -47,6 +51,7 @@ impl Style {
             lateral: Normal::new(1.45f64, 0.15).expect("valid normal").sample(&mut own).clamp(1.2, 1.8),
             margin: own.random_range(1.0..4.5),
             hesitations_per_min: own.random_range(4.0..10.0),
+            patience: own.random_range(15.0..45.0),
             drift_sd: own.random_range(0.08..0.25),
             drift_tau: own.random_range(3.0..8.0),
             drift: 0.0,
@@ -66,6 +71,7 @@ impl Style {
             lateral: own.random_range(-0.9..0.9),
             margin: 0.0,
             hesitations_per_min: 0.0,
+            patience: f64::INFINITY,
             drift_sd: own.random_range(0.03..0.10),
             drift_tau: own.random_range(3.0..8.0),
             drift: 0.0,

@@ -252,6 +252,51 @@ pub fn plan_exit(world: &World, car: usize, rng: &mut impl Rng) -> Option<Vec<Ta
     (!world.parked_in_the_way(car, &lane, world.agents[car].size)).then(|| vec![Task::Exit(lane), Task::Leave])
 }
 
+/// A three-point turn for vehicle `car`, standing in an aisle headed for its dead end (no route
+/// on from there): forward and left, back while still turning, forward again, then plan anew.
+/// Drivers use free stalls beside them to swing into; the turn holds a zone while it lasts.
+pub fn turn_around(world: &World, car: usize) -> Option<Vec<Task>> {
+    let a = &world.agents[car];
+    let start = start_of(world, car)?;
+    if !world.roads.dead_end(start.next) || a.speed.abs() > 0.05 {
+        return None;
+    }
+    let size = grow(a.size);
+    // Angles of the first two moves (the third completes the half turn), tightest swing first;
+    // to the left first (into the far side), else to the right, else backing off first.
+    let splits = [(60.0f64, 60.0f64), (50.0, 70.0), (70.0, 50.0), (80.0, 60.0), (45.0, 90.0), (90.0, 45.0), (90.0, 90.0)];
+    for (side, back_first) in [(1.0, false), (-1.0, false), (1.0, true), (-1.0, true)] {
+        for radius in RADII {
+            for (first, second) in splits {
+                let angles = [first.to_radians(), second.to_radians(), (PI - (first + second).to_radians()).max(0.0)];
+                let mut heading = a.heading;
+                let mut at = Pose { x: a.x, y: a.y, theta: heading };
+                let mut paths = Vec::new();
+                for (m, angle) in angles.into_iter().enumerate() {
+                    let reverse = (m % 2 == 1) != back_first;
+                    let travel = Pose { theta: heading + if reverse { PI } else { 0.0 }, ..at };
+                    let mut pieces = vec![Piece { length: radius * angle, curvature: side / radius }];
+                    if m == 2 {
+                        pieces.push(Piece { length: 1.0, curvature: 0.0 });
+                    }
+                    let path = Path::from_pieces(travel, &pieces, reverse);
+                    at = path.pose(path.length());
+                    heading = path.heading(path.length());
+                    paths.push(path);
+                }
+                let zone = paths.iter().map(|p| zone_of(p, a.size)).fold(zone_of(&paths[0], a.size), |u, v| {
+                    [[u[0][0].min(v[0][0]), u[0][1].min(v[0][1])], [u[1][0].max(v[1][0]), u[1][1].max(v[1][1])]]
+                });
+                if world.in_junction(&zone) || paths.iter().any(|p| world.parked_in_the_way(car, p, size)) {
+                    continue;
+                }
+                return Some(vec![Task::Manoeuvre { zone, paths, leaving: false }, Task::Replan]);
+            }
+        }
+    }
+    None
+}
+
 /// For a searching driver with no plan: pull up straight ahead at the comfortable braking rate
 /// (not at once), wait `seconds` and plan again.
 pub fn pull_up(agent: &super::world::Agent, seconds: f64) -> Vec<Task> {

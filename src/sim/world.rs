@@ -80,8 +80,10 @@ pub struct Agent {
     /// shift they come back to (beside a companion in a group).
     pub offset: f64,
     pub home: f64,
-    /// Seconds spent unable to move along the current path.
+    /// Seconds spent unable to move along the current path: held up by pedestrians (`stuck`),
+    /// and by anything at all (`held`, vehicles).
     pub stuck: f64,
+    pub held: f64,
     /// A moving vehicle's footprints along its path over the next 1.5 s, and how many of them
     /// (from the first) lie within its stopping distance: pedestrians wait for the former and
     /// never step into the latter.
@@ -113,6 +115,7 @@ impl Agent {
             offset: 0.0,
             home: 0.0,
             stuck: 0.0,
+            held: 0.0,
             claim: Vec::new(),
             claim_stop: 0,
             stall: None,
@@ -169,6 +172,8 @@ pub struct World<'a> {
     pub hard_stops: usize,
     /// Pedestrians who left the scene after being hemmed in for [`GIVE_UP`] seconds.
     pub gave_up: usize,
+    /// Drivers who gave up on their stall after standing held up beyond their patience.
+    pub impatient: usize,
 }
 
 impl World<'_> {
@@ -221,6 +226,23 @@ impl World<'_> {
     }
 
     fn act(&mut self, i: usize, events: &mut Vec<Event>) {
+        if self.out_of_patience(i) {
+            // Whatever holds it up (a queue, a manoeuvre in its way), the driver tries another
+            // stall from where it stands; the old plan, its zone and unentered junctions go.
+            self.impatient += 1;
+            self.agents[i].held = 0.0;
+            self.agents[i].tasks.clear();
+            for z in self.zones.iter_mut().filter(|z| z.holder == i && !z.started) {
+                z.alive = false;
+            }
+            self.drop_unreached(i, &[]);
+            if let Some(stall) = self.agents[i].stall.take() {
+                self.stall_taken[stall] = false;
+            }
+            self.stand(i);
+            events.push(Event::Replan { car: i });
+            return;
+        }
         // Instant tasks run in the same frame; a task that takes time ends the loop.
         loop {
             let Some(task) = self.agents[i].tasks.pop_front() else {
@@ -272,6 +294,7 @@ impl World<'_> {
                         continue;
                     } else {
                         self.stand(i);
+                        self.agents[i].held += DT;
                         Some(Task::Manoeuvre { zone, paths, leaving })
                     }
                 }
@@ -329,6 +352,17 @@ impl World<'_> {
             }
             return;
         }
+    }
+
+    /// Whether vehicle `i`, on its way to a stall (or searching for one) and standing in an aisle
+    /// along it, has been held up for longer than its driver's patience.
+    fn out_of_patience(&self, i: usize) -> bool {
+        let a = &self.agents[i];
+        let on_the_way = a.stall.is_some_and(|_| a.tasks.iter().any(|t| matches!(t, Task::Manoeuvre { leaving: false, .. })))
+            || a.tasks.iter().any(|t| matches!(t, Task::Replan));
+        let in_aisle = crate::lot::AISLE_Y.iter().any(|y| (a.y - y).abs() < 3.0) && a.heading.sin().abs() < 0.15;
+        let moving_task = matches!(a.tasks.front(), Some(Task::Follow(..) | Task::Exit(..) | Task::Manoeuvre { .. }));
+        a.role == Role::Vehicle && a.held > a.style.patience && on_the_way && in_aisle && moving_task
     }
 
     pub(super) fn stand(&mut self, i: usize) {

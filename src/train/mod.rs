@@ -11,7 +11,7 @@ pub mod checkpoint;
 use crate::eval::{Group, evaluate};
 use crate::model::batch::Batch;
 use crate::model::predictor::ModelPredictor;
-use crate::model::{Components, Config, ParkDiffusion};
+use crate::model::{Architecture, Config, LossWeights, ParkDiffusion};
 use crate::sample::{Sample, SampleSet, SplitName};
 use crate::{Error, Result};
 use candle_core::{DType, Device, Tensor, Var};
@@ -26,14 +26,13 @@ use std::path::Path;
 use std::time::Instant;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
     pub seed: u64,
-    pub components: Components,
-    pub dim: usize,
-    pub heads: usize,
-    pub hidden: usize,
-    pub modes: usize,
+    /// The architecture to train (the samples' settings come from the data).
+    pub model: Architecture,
+    /// The weights of the stage-2 loss.
+    pub loss: LossWeights,
     pub batch_size: usize,
     pub denoiser_epochs: usize,
     pub initializer_epochs: usize,
@@ -53,11 +52,8 @@ impl Default for TrainConfig {
     fn default() -> TrainConfig {
         TrainConfig {
             seed: 7,
-            components: Components { map: true, types: true, kinematics: true },
-            dim: 64,
-            heads: 4,
-            hidden: 128,
-            modes: 6,
+            model: Architecture::default(),
+            loss: LossWeights::default(),
             batch_size: 32,
             denoiser_epochs: 4,
             initializer_epochs: 6,
@@ -73,14 +69,7 @@ impl Default for TrainConfig {
 
 impl TrainConfig {
     fn model(&self, set: &SampleSet) -> Config {
-        Config {
-            components: self.components,
-            dim: self.dim,
-            heads: self.heads,
-            hidden: self.hidden,
-            modes: self.modes,
-            ..Config::new(set.config.clone())
-        }
+        Config { sample: set.config.clone(), architecture: self.model.clone() }
     }
 }
 
@@ -134,18 +123,12 @@ fn clip_gradients(grads: &mut candle_core::backprop::GradStore, vars: &[Var], cl
     Ok(norm)
 }
 
-/// The variables a stage trains: stage 1 everything but the initializer and kinematic layers,
-/// stage 2 everything but the denoiser.
-fn stage_vars(varmap: &VarMap, stage: u8) -> Vec<Var> {
+/// The variables stage `stage` of `model` trains (see [`ParkDiffusion::trains`]), in name order.
+fn stage_vars(model: &ParkDiffusion, varmap: &VarMap, stage: u8) -> Vec<Var> {
     let data = varmap.data().lock().expect("the variable map is not poisoned");
-    let mut named: Vec<(&String, &Var)> = data.iter().collect();
+    let mut named: Vec<(&String, &Var)> = data.iter().filter(|(n, _)| model.trains(n, stage)).collect();
     named.sort_by_key(|(n, _)| n.as_str());
-    let proposal = |n: &str| n.starts_with("initializer.") || n.starts_with("kinematics.");
-    named
-        .into_iter()
-        .filter(|(n, _)| if stage == 1 { !proposal(n) } else { !n.starts_with("denoiser.") })
-        .map(|(_, v)| v.clone())
-        .collect()
+    named.into_iter().map(|(_, v)| v.clone()).collect()
 }
 
 /// The commit of the working tree, or "unknown" outside a git checkout.
@@ -201,7 +184,7 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
             std::cmp::Ordering::Equal => state.progress.epochs_done,
             std::cmp::Ordering::Greater => epochs,
         };
-        let vars = stage_vars(&varmap, stage);
+        let vars = stage_vars(&model, &varmap, stage);
         let params = ParamsAdamW {
             lr: cfg.learning_rate * cfg.decay.powi(done as i32),
             weight_decay: cfg.weight_decay,
@@ -256,24 +239,24 @@ fn step(
     stage: u8,
     rng: &mut StdRng,
     vars: &[Var],
-    clip: f64,
+    cfg: &TrainConfig,
     opt: &mut AdamW,
 ) -> Result<f64> {
     let s = &model.config.sample;
     let batch = Batch::new(set, chunk, s.max_soft, s.max_hard, &Device::Cpu).map_err(candle)?;
     let loss = if stage == 1 {
         let n = batch.agent_mask.elem_count();
-        let t: Vec<usize> = (0..n).map(|_| rng.random_range(0..model.config.diffusion_steps)).collect();
+        let t: Vec<usize> = (0..n).map(|_| rng.random_range(0..model.config.architecture.diffusion_steps)).collect();
         let noise: Vec<f32> = (0..n * s.future * 2).map(|_| StandardNormal.sample(rng)).collect();
         let noise = Tensor::from_vec(noise, (n, s.future * 2), &Device::Cpu).map_err(candle)?;
         model.denoising_loss(&batch, &t, &noise)
     } else {
-        model.proposal_loss(&batch)
+        model.proposal_loss(&batch, &cfg.loss)
     }
     .map_err(candle)?;
     let value = loss.to_scalar::<f32>().map_err(candle)? as f64;
     let mut grads = loss.backward().map_err(candle)?;
-    clip_gradients(&mut grads, vars, clip)?;
+    clip_gradients(&mut grads, vars, cfg.clip)?;
     opt.step(&grads).map_err(candle)?;
     Ok(value)
 }
@@ -293,7 +276,7 @@ fn run_epoch(
     let bar = crate::eval::progress(batches.len() as u64, &format!("stage {stage}"));
     let (mut sum, mut count) = (0.0, 0usize);
     for chunk in &batches {
-        sum += step(model, set, chunk, stage, &mut rng, vars, cfg.clip, opt)?;
+        sum += step(model, set, chunk, stage, &mut rng, vars, cfg, opt)?;
         count += 1;
         bar.set_message(format!("stage {stage} loss {:.3}", sum / count as f64));
         bar.inc(1);
@@ -311,13 +294,13 @@ pub fn epoch_seconds(set: &SampleSet, cfg: &TrainConfig, timed: usize) -> Result
     seed_weights(&varmap, cfg.seed)?;
     let mut seconds = [0.0; 2];
     for (stage, out) in [1u8, 2].into_iter().zip(&mut seconds) {
-        let vars = stage_vars(&varmap, stage);
+        let vars = stage_vars(&model, &varmap, stage);
         let mut opt = AdamW::new(vars.clone(), ParamsAdamW { lr: cfg.learning_rate, ..Default::default() }).map_err(candle)?;
         let (mut rng, batches) = epoch_batches(&train, cfg, stage, 0);
         let n = timed.clamp(1, batches.len().max(1));
         let t = Instant::now();
         for chunk in batches.iter().take(n) {
-            step(&model, set, chunk, stage, &mut rng, &vars, cfg.clip, &mut opt)?;
+            step(&model, set, chunk, stage, &mut rng, &vars, cfg, &mut opt)?;
         }
         *out = t.elapsed().as_secs_f64() / n as f64 * batches.len() as f64;
     }

@@ -80,11 +80,9 @@ impl Drop for Server {
 
 /// The smallest training that exercises every part: for tests that need a trained model.
 pub fn tiny_training() -> parkdiffusion::train::TrainConfig {
+    let model = parkdiffusion::model::Architecture { dim: 16, heads: 2, hidden: 32, modes: 3, ..Default::default() };
     parkdiffusion::train::TrainConfig {
-        dim: 16,
-        heads: 2,
-        hidden: 32,
-        modes: 3,
+        model,
         batch_size: 8,
         denoiser_epochs: 1,
         initializer_epochs: 1,
