@@ -74,7 +74,8 @@ fn the_model_report_holds_every_table() {
     assert_eq!(report.table_1.predictors.len(), 3);
     assert_eq!(report.masking.len(), 5);
     assert_eq!(report.ablations[0].row.name, "vanilla (LED-style)");
-    assert!(report.ratios_to_ekf.min_fde.is_finite() && report.ratios_to_ekf.min_fde > 0.0);
+    let all = &report.ratios_to_ekf[&Group::All];
+    assert!(all.min_fde.is_finite() && all.min_fde > 0.0);
     assert!(report.model.parameters > 0 && report.model.weights_bytes > 4 * report.model.parameters as u64);
     assert_eq!(report.data.test_samples, set.of_split(SplitName::Test).count());
     assert_eq!(report.table_1.data.split, SplitName::Test, "published figures come from the test split");

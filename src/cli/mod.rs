@@ -149,7 +149,6 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Score predictors with the paper's metrics (Table I and Table V layouts).
     /// One leave-one-out fold of a pedestrian benchmark (DIR/{train,val,test}/*.txt) under the
     /// standard protocol: trains with a stated budget, scores the model and constant velocity on
     /// the test tables, prints the standard table.
@@ -167,6 +166,8 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Score predictors with the paper's metrics (Table I and Table V layouts, mode probabilities,
+    /// feasibility, scene figures).
     Eval {
         /// Predictors, comma-separated: cv, ekf, model (with --model).
         #[arg(long, value_delimiter = ',', default_value = "cv,ekf")]

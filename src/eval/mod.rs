@@ -3,6 +3,7 @@
 //! ([`model_report`]).
 
 pub mod feasibility;
+pub mod joint;
 pub mod metrics;
 pub mod model_report;
 pub mod probability;
@@ -12,7 +13,10 @@ use crate::predict::Predictor;
 use crate::sample::{SampleSet, SplitName, bucket_of};
 use crate::scene::Class;
 use crate::{Error, Result};
+use feasibility::Feasibility;
+use joint::{Joint, SceneAgent};
 use metrics::{Accumulator, score};
+use probability::Calibration;
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::io::Write;
@@ -67,6 +71,12 @@ pub struct Evaluation {
     pub moving: BTreeMap<Group, Accumulator>,
     pub buckets: BTreeMap<usize, BTreeMap<Group, Accumulator>>,
     pub bucket_samples: BTreeMap<usize, usize>,
+    /// Mode probabilities per group ([`probability`]).
+    pub probability: BTreeMap<Group, Calibration>,
+    /// Vehicle modes against the map and the kinematic limits ([`feasibility`]).
+    pub feasibility: Feasibility,
+    /// Scene-level figures ([`joint`]).
+    pub joint: Joint,
     pub samples: usize,
     /// Agents whose future is not wholly known (not scored).
     pub unscored: usize,
@@ -91,6 +101,11 @@ impl Evaluation {
         for (b, n) in o.bucket_samples {
             *self.bucket_samples.entry(b).or_default() += n;
         }
+        for (g, c) in o.probability {
+            self.probability.entry(g).or_default().merge(&c);
+        }
+        self.feasibility.merge(&o.feasibility);
+        self.joint.merge(&o.joint);
         self.samples += o.samples;
         self.unscored += o.unscored;
         self.repeated += o.repeated;
@@ -209,7 +224,10 @@ pub fn evaluate_some(
             let bucket = bucket_of(sample.agents.len());
             *e.bucket_samples.entry(bucket).or_default() += 1;
             let mut lines = Vec::new();
-            for (j, (agent, pred)) in sample.agents.iter().zip(predictor.predict(set, sample)?).enumerate() {
+            let predictions = predictor.predict(set, sample)?;
+            let hard = set.polylines(sample, crate::scene::Constraint::Hard);
+            let mut scene = Vec::new();
+            for (j, (agent, pred)) in sample.agents.iter().zip(&predictions).enumerate() {
                 let Some(group) = Group::of(agent.agent_type.class()) else {
                     continue;
                 };
@@ -229,7 +247,16 @@ pub fn evaluate_some(
                         e.moving.entry(g).or_default().add(&s);
                     }
                     e.buckets.entry(bucket).or_default().entry(g).or_default().add(&s);
+                    e.probability.entry(g).or_default().add(&pred.probabilities, &s);
                 }
+                let now = agent.history.last().copied().unwrap_or_default();
+                let (position, heading, speed) = ([now[0] as f64, now[1] as f64], now[2] as f64, now[3] as f64);
+                if group == Group::Vehicle {
+                    let velocity = [heading.cos() * speed, heading.sin() * speed];
+                    let v = feasibility::Vehicle { size: agent.size, position, heading, velocity, hard: &hard, dt: set.config.dt };
+                    e.feasibility.add(&v, &pred.modes, &agent.future);
+                }
+                scene.push(SceneAgent { modes: &pred.modes, truth: &agent.future, size: agent.size, position, heading });
                 if want_dump {
                     let world = |p: &[f32; 2]| sample.ego.to_world([p[0] as f64, p[1] as f64]);
                     let line = DumpLine {
@@ -246,6 +273,7 @@ pub fn evaluate_some(
                     lines.push(serde_json::to_string(&line).expect("dump lines serialise"));
                 }
             }
+            e.joint.add(&scene);
             bar.inc(1);
             done.fetch_add(1, Ordering::Relaxed);
             Ok((e, lines))

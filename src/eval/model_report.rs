@@ -8,7 +8,7 @@ use super::report::{PredictorReport, Report, markdown, predictor_report};
 use super::{Group, evaluate};
 use crate::baselines::{ConstantVelocity, Ekf};
 use crate::model::predictor::ModelPredictor;
-use crate::model::{Components, ParkDiffusion};
+use crate::model::{Architecture, Components, DenoiserContext, ParkDiffusion};
 use crate::predict::Predictor;
 use crate::sample::{SampleSet, SplitName};
 use crate::train::TrainConfig;
@@ -78,7 +78,8 @@ pub struct ModelReport {
     pub data: DataSizes,
     /// Table I and Table V: CV, EKF and the model on the test split.
     pub table_1: Report,
-    pub ratios_to_ekf: Ratios,
+    /// Per group (vehicle, pedestrian, all): the model's figures over the EKF's.
+    pub ratios_to_ekf: BTreeMap<Group, Ratios>,
     /// Table III, in the order given (vanilla → + map → + type → + kinematics).
     pub ablations: Vec<AblationRow>,
     /// Table IV: the model with a share of each sample's polylines hidden.
@@ -87,14 +88,20 @@ pub struct ModelReport {
     pub reproduce: Vec<String>,
 }
 
-/// The Table III name of a component set.
-pub fn ablation_name(c: Components) -> &'static str {
-    match (c.map, c.types, c.kinematics) {
-        (false, false, false) => "vanilla (LED-style)",
+/// The Table III name of an architecture: its components, and the denoiser's context when it
+/// is not LED's own.
+pub fn ablation_name(a: &Architecture) -> String {
+    let c = a.components;
+    let name = match (c.map, c.types, c.kinematics) {
+        (false, false, false) => "vanilla (LED)",
         (true, false, false) => "+ map encoder",
         (true, true, false) => "+ type embedding",
         (true, true, true) => "+ kinematics (full)",
         _ => "other components",
+    };
+    match a.denoiser_context {
+        DenoiserContext::Own => name.to_string(),
+        DenoiserContext::Shared => format!("{name}, shared context"),
     }
 }
 
@@ -138,12 +145,16 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
     }
     let name = "ParkDiffusion";
     let predictors = [scored(set, &ConstantVelocity)?, scored(set, &Ekf)?, scored(set, &ModelPredictor::new(&main.model, name))?];
-    let (ekf, ours) = (all(&predictors[1])?, all(&predictors[2])?);
-    let ratios_to_ekf = Ratios {
-        min_ade: ours.min_ade / ekf.min_ade,
-        min_fde: ours.min_fde / ekf.min_fde,
-        miss_rate: ours.miss_rate / ekf.miss_rate,
-    };
+    all(&predictors[2])?;
+    let ratios_to_ekf = [Group::Vehicle, Group::Pedestrian, Group::All]
+        .into_iter()
+        .filter_map(|g| {
+            let (ekf, ours) = (predictors[1].groups.get(&g)?, predictors[2].groups.get(&g)?);
+            let ratios =
+                Ratios { min_ade: ours.min_ade / ekf.min_ade, min_fde: ours.min_fde / ekf.min_fde, miss_rate: ours.miss_rate / ekf.miss_rate };
+            Some((g, ratios))
+        })
+        .collect();
     let mut masking = vec![Row { name: "0".into(), groups: predictors[2].groups.clone() }];
     for &percent in &MASKING[1..] {
         let p = ModelPredictor { hide: percent / 100.0, ..ModelPredictor::new(&main.model, name) };
@@ -152,9 +163,9 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
     let ablations = ablations
         .iter()
         .map(|t| {
-            let label = ablation_name(t.checkpoint.model.architecture.components);
-            let groups = scored(set, &ModelPredictor::new(&t.model, label))?.groups;
-            Ok(AblationRow { row: Row { name: label.into(), groups }, model: info(t)? })
+            let label = ablation_name(&t.checkpoint.model.architecture);
+            let groups = scored(set, &ModelPredictor::new(&t.model, &label))?.groups;
+            Ok(AblationRow { row: Row { name: label, groups }, model: info(t)? })
         })
         .collect::<Result<Vec<_>>>()?;
     let count = |which| set.of_split(which).count();
@@ -196,9 +207,9 @@ fn budget(t: &TrainConfig, train_samples: usize) -> String {
     format!("{} + {} epochs of {per_epoch} samples", t.denoiser_epochs, t.initializer_epochs)
 }
 
-fn target(name: &str, value: f64, limit: f64) -> String {
+fn target(group: Group, name: &str, value: f64, limit: f64) -> String {
     let verdict = if value <= limit { "met" } else { "missed" };
-    format!("| {name} | {value:.3} | ≤ {limit} | {verdict} |\n")
+    format!("| {} | {name} | {value:.3} | ≤ {limit} | {verdict} |\n", group.name())
 }
 
 /// The report for people.
@@ -226,10 +237,12 @@ pub fn report_markdown(r: &ModelReport) -> String {
     );
     out += "## Table I and Table V: against the baselines\n\n";
     out += &markdown(&r.table_1);
-    out += "\n## Targets (all agents, ratio to the EKF)\n\n| figure | ratio | target | |\n|---|---:|---:|---|\n";
-    out += &target("minADE", r.ratios_to_ekf.min_ade, 0.4);
-    out += &target("minFDE", r.ratios_to_ekf.min_fde, 0.35);
-    out += &target("MR", r.ratios_to_ekf.miss_rate, 0.3);
+    out += "\n## Targets (ratio to the EKF on the test split)\n\n| agents | figure | ratio | target | |\n|---|---|---:|---:|---|\n";
+    for (g, ratios) in &r.ratios_to_ekf {
+        out += &target(*g, "minADE", ratios.min_ade, 0.25);
+        out += &target(*g, "minFDE", ratios.min_fde, 0.25);
+        out += &target(*g, "MR", ratios.miss_rate, 0.1);
+    }
     if !r.ablations.is_empty() {
         out += &format!(
             "\n## Table III: ablations\n\n| model | budget | minutes {ROW_HEADER}\n|---|---|---:|{}\n",

@@ -109,17 +109,17 @@ mod tests {
     #[test]
     fn hand_computed_brier_and_ece() {
         let mut c = Calibration::default();
-        // Top-1 0.7 and right: brier 1.0 + 0.3² = 1.09. Top-1 0.75 and wrong (best has 0.25):
+        // Top-1 0.72 and right: brier 1.0 + 0.28² = 1.0784. Top-1 0.75 and wrong (best has 0.25):
         // brier 2.0 + 0.75² = 2.5625. Top-1 0.35 and right: brier 0.5 + 0.65² = 0.9225.
-        c.add(&[0.7, 0.2, 0.1], &scored(1.0, 0));
+        c.add(&[0.72, 0.18, 0.1], &scored(1.0, 0));
         c.add(&[0.25, 0.75], &scored(2.0, 0));
         c.add(&[0.35, 0.33, 0.32], &scored(0.5, 0));
         let s = c.summary().unwrap();
-        assert!((s.brier_min_fde - (1.09 + 2.5625 + 0.9225) / 3.0).abs() < 1e-6);
-        // Bin 0.7–0.8: mean probability 0.725, hit rate 0.5 (gap 0.225, two agents); bin 0.3–0.4:
-        // 0.35 against 1 (gap 0.65, one agent). ECE = (2 · 0.225 + 0.65) / 3.
+        assert!((s.brier_min_fde - (1.0784 + 2.5625 + 0.9225) / 3.0).abs() < 1e-6);
+        // Bin 0.7–0.8: mean probability 0.735, hit rate 0.5 (gap 0.235, two agents); bin 0.3–0.4:
+        // 0.35 against 1 (gap 0.65, one agent). ECE = (2 · 0.235 + 0.65) / 3.
         assert_eq!(s.reliability.len(), 2);
-        assert!((s.ece - (2.0 * 0.225 + 0.65) / 3.0).abs() < 1e-6, "{}", s.ece);
+        assert!((s.ece - (2.0 * 0.235 + 0.65) / 3.0).abs() < 1e-6, "{}", s.ece);
         // A single mode of probability 1 is perfectly reliable when it is (by definition) best.
         let mut one = Calibration::default();
         one.add(&[1.0], &scored(3.0, 0));

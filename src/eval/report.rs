@@ -2,7 +2,10 @@
 //! MR, one row per predictor) and Table V (the same per agent-count bucket), as JSON for tools
 //! and as Markdown for people.
 
+use super::feasibility::FeasibilitySummary;
+use super::joint::JointSummary;
 use super::metrics::Summary;
+use super::probability::CalibrationSummary;
 use super::{Evaluation, Group};
 use crate::sample::{BUCKETS, SampleSet, SplitName, bucket_label};
 use serde::Serialize;
@@ -35,6 +38,12 @@ pub struct PredictorReport {
     #[serde(default)]
     pub moving: BTreeMap<Group, Summary>,
     pub buckets: Vec<BucketRow>,
+    /// brier-minFDE and the reliability of the top-1 probability, per group.
+    pub probability: BTreeMap<Group, CalibrationSummary>,
+    /// Vehicle modes off the map or beyond the kinematic limits (and the ground truth's floor).
+    pub feasibility: Option<FeasibilitySummary>,
+    /// minJADE / minJFDE over jointly ranked modes and the overlap rate.
+    pub joint: Option<JointSummary>,
     /// Agents whose future leaves the recording: counted, not scored.
     pub unscored_agents: usize,
     /// Under `--protocol once`, agents scored in another sample of the same window start.
@@ -86,6 +95,9 @@ pub fn predictor_report(name: &str, e: &Evaluation) -> PredictorReport {
         groups: summaries(&e.groups),
         moving: summaries(&e.moving),
         buckets,
+        probability: e.probability.iter().filter_map(|(g, c)| Some((*g, c.summary()?))).collect(),
+        feasibility: e.feasibility.summary(),
+        joint: e.joint.summary(),
         unscored_agents: e.unscored,
         repeated_agents: e.repeated,
     }
@@ -118,6 +130,41 @@ fn header(first: &str, shown: &[Group]) -> String {
     let names: String = shown.iter().map(|g| format!(" {0} minADE | {0} minFDE | {0} MR [%] |", g.name())).collect();
     let rule: String = shown.iter().map(|_| "---:|---:|---:|").collect();
     format!("| {first} |{names}\n|---|{rule}\n")
+}
+
+/// The probability, feasibility and scene tables, one row per predictor.
+fn extra_tables(report: &Report, shown: &[Group]) -> String {
+    let names: String = shown.iter().map(|g| format!(" {0} brier-minFDE | {0} ECE |", g.name())).collect();
+    let rule: String = shown.iter().map(|_| "---:|---:|").collect();
+    let mut out = format!("\nMode probabilities (brier-minFDE = minFDE + (1 − p_best)²; ECE of the top-1 probability):\n\n| method |{names}\n|---|{rule}\n");
+    for p in &report.predictors {
+        let cells: String = shown
+            .iter()
+            .map(|g| p.probability.get(g).map_or(" – | – |".into(), |c| format!(" {:.2} | {:.3} |", c.brier_min_fde, c.ece)))
+            .collect();
+        out += &format!("| {} |{cells}\n", p.predictor);
+    }
+    out += "\nFeasibility of vehicle modes [% of modes; the ground truth's share in brackets]:\n\n\
+            | method | modes | off the map (hard polylines) | beyond μg or the curvature limit |\n|---|---:|---:|---:|\n";
+    for p in &report.predictors {
+        if let Some(f) = &p.feasibility {
+            out += &format!(
+                "| {} | {} | {:.1} ({:.1}) | {:.1} ({:.1}) |\n",
+                p.predictor, f.modes, f.off_map, f.truth_off_map, f.beyond_limits, f.truth_beyond_limits
+            );
+        }
+    }
+    out += "\nScenes (modes ranked jointly; overlap of the most probable modes, the ground truth's in brackets):\n\n\
+            | method | scenes | minJADE | minJFDE | overlap rate [%] |\n|---|---:|---:|---:|---:|\n";
+    for p in &report.predictors {
+        if let Some(j) = &p.joint {
+            out += &format!(
+                "| {} | {} | {:.2} | {:.2} | {:.1} ({:.1}) |\n",
+                p.predictor, j.scenes, j.min_jade, j.min_jfde, j.overlap_rate, j.truth_overlap_rate
+            );
+        }
+    }
+    out
 }
 
 /// Table I (and the LED-convention minADE beside it) and Table V, as Markdown.
@@ -157,6 +204,7 @@ pub fn markdown(report: &Report) -> String {
             .collect();
         out += &format!("\nScored agents standing still over their whole window: {}.\n", still.join(", "));
     }
+    out += &extra_tables(report, &shown);
     for p in &report.predictors {
         out += &format!("\nTable V layout for `{}` (agents per sample, the ego included):\n\n", p.predictor);
         out += &header("agents | share [%]", &shown).replacen("|---|", "|---|---:|", 1);

@@ -177,6 +177,7 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
         seed_weights(&varmap, cfg.seed)?;
     }
     let started = Instant::now() - std::time::Duration::from_secs_f64(state.progress.seconds);
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     for stage in [1u8, 2] {
         let epochs = if stage == 1 { cfg.denoiser_epochs } else { cfg.initializer_epochs };
         let done = match state.progress.stage.cmp(&stage) {
@@ -205,7 +206,6 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
             );
             state.history.push(log);
             state.progress = Progress { stage, epochs_done: epoch + 1, seconds: started.elapsed().as_secs_f64() };
-            std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
             checkpoint::save_weights(&varmap, out)?;
             write_checkpoint(out, &state)?;
         }
