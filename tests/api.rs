@@ -247,10 +247,35 @@ async fn predicting_a_posted_scene() {
         (with(&|v| v["polylines"][0]["kind"] = json!("wall")), "invalid_field", "polylines[0].kind"),
         (with(&|v| v["options"]["modes"] = json!(7)), "invalid_field", "options.modes"),
         (with(&|v| v["agents"][0]["history"][0]["y"] = json!("north")), "invalid_field", "agents[0].history[0].y"),
+        (with(&|v| v["ego"] = json!(3)), "invalid_field", "Undefined"),
+        (with(&|v| v["agents"][1]["size"] = json!([1.0, 2.0, 3.0])), "invalid_field", "agents[1].size"),
+        (with(&|v| v["agents"][1]["size"] = json!([1.0])), "invalid_field", "agents[1].size"),
+        (with(&|v| v["agents"][1]["history"][0]["x"] = json!(2000.0)), "too_large", "agents[1].history[0]"),
+        // A map that would cut into too many pieces: 256 lines zigzagging 900 m each way.
+        (
+            with(&|v| {
+                v["polylines"] = json!(
+                    (0..256)
+                        .map(|_| json!({"kind": "soft", "points": [[0.0, 0.0], [900.0, 0.0], [0.0, 1.0]]}))
+                        .collect::<Vec<_>>()
+                )
+            }),
+            "too_large",
+            "pieces",
+        ),
     ];
     for (body, kind, field) in cases {
         expect_error(&state, "POST", url, Some(&body), bad, kind, field).await;
     }
+    // Ten segments of 20,000 km (a body of a few hundred bytes) are refused at once, before any
+    // map is cut (it used to hold a core for seconds and grow the server by a gigabyte).
+    let hostile = with(&|v| {
+        v["polylines"] =
+            json!((0..10).map(|i| json!({"kind": "hard", "points": [[-1.0e7, i as f64], [1.0e7, i as f64]]})).collect::<Vec<_>>())
+    });
+    let started = std::time::Instant::now();
+    expect_error(&state, "POST", url, Some(&hostile), bad, "too_large", "polylines[0].points[0]").await;
+    assert!(started.elapsed() < std::time::Duration::from_secs(1), "the hostile map took {:?}", started.elapsed());
     // JSON has no NaN or infinity; such numbers are not JSON.
     let nan = posted(0.0, 0.0).to_string().replacen("0.0", "NaN", 1);
     expect_error(&state, "POST", url, Some(&nan), StatusCode::BAD_REQUEST, "malformed_json", "").await;

@@ -36,6 +36,14 @@ use utoipa_swagger_ui::SwaggerUi;
 pub const MAX_AGENTS: usize = 64;
 pub const MAX_POLYLINES: usize = 256;
 pub const MAX_POINTS: usize = 512;
+/// Every posted point lies within this many metres of the ego's current position. Coordinates
+/// themselves may be large (UTM eastings), but a parking lot is a few hundred metres across and
+/// the model sees 20 m around the ego, so 1 km leaves room for any crop of a map while bounding
+/// the work one polyline can cause.
+pub const MAX_EXTENT: f64 = 1000.0;
+/// Pieces a posted map may be cut into (polylines are cut every few metres for the map encoder):
+/// 256 polylines of a lot's size fit many times over.
+pub const MAX_PIECES: usize = 8192;
 /// Default request body limit, bytes.
 pub const BODY_LIMIT: usize = 1 << 20;
 

@@ -5,14 +5,16 @@
 use super::datasets::{placer, sample_of};
 use super::dto::{AgentModes, Frame, Mode, PostedScene, PredictOptions, Prediction, Skipped};
 use super::error::{ApiError, ApiResult, ErrorKind};
-use super::{AppState, MAX_AGENTS, MAX_POINTS, MAX_POLYLINES, ServedModel};
+use super::{AppState, MAX_AGENTS, MAX_EXTENT, MAX_PIECES, MAX_POINTS, MAX_POLYLINES, ServedModel};
 use crate::model::predictor::ModelPredictor;
 use crate::predict::Predictor;
 use crate::sample::{Sample, SampleSet, Split, scene_sample};
 use crate::scene::{AgentType, Class, Constraint, Map, Polyline, Recording, State as AgentState, Track};
 use axum::Json;
-use axum::extract::rejection::{JsonRejection, PathRejection};
+use axum::body::Bytes;
+use axum::extract::rejection::{BytesRejection, JsonRejection, PathRejection};
 use axum::extract::{Path, State};
+use axum::http::{HeaderMap, header};
 use std::sync::Arc;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -144,12 +146,32 @@ fn finite(v: f64, field: &str) -> ApiResult<f64> {
     }
 }
 
-/// The posted scene as a recording of T_p frames `dt` apart, the last at the current time.
-fn recording_of(scene: &PostedScene, history: usize, dt: f64) -> ApiResult<(Recording, Vec<String>)> {
+/// Whether `p` lies within [`MAX_EXTENT`] of `centre`.
+fn within(p: [f64; 2], centre: [f64; 2], field: &str) -> ApiResult<()> {
+    let d = (p[0] - centre[0]).hypot(p[1] - centre[1]);
+    if d <= MAX_EXTENT {
+        Ok(())
+    } else {
+        Err(ApiError::new(ErrorKind::TooLarge, format!("{field}: {d:.0} m from the ego, the limit is {MAX_EXTENT} m")))
+    }
+}
+
+/// The posted scene as a recording of T_p frames `dt` apart, the last at the current time, its
+/// ids, and the ego's index. Every point must lie within [`MAX_EXTENT`] of the ego's current
+/// position, and the map must cut into at most [`MAX_PIECES`] pieces of `piece_length`.
+fn recording_of(scene: &PostedScene, history: usize, dt: f64, piece_length: f64) -> ApiResult<(Recording, Vec<String>, usize)> {
     let too_large = |m: String| ApiError::new(ErrorKind::TooLarge, m);
     if scene.agents.is_empty() {
         return Err(ApiError::invalid("agents: at least one agent is needed"));
     }
+    let ego = scene.ego.unwrap_or(0);
+    let Some(ego_agent) = scene.agents.get(ego) else {
+        return Err(ApiError::invalid(format!("ego: {ego} is not an agent index (0..{})", scene.agents.len())));
+    };
+    if AgentType::from_name(&ego_agent.agent_type).is_some_and(|t| t.class() == Class::Other) {
+        return Err(ApiError::invalid(format!("ego: agents[{ego}] is of type Undefined, which the model does not predict")));
+    }
+    let centre = ego_agent.history.last().map(|s| [s.x, s.y]).unwrap_or_default();
     if scene.agents.len() > MAX_AGENTS {
         return Err(too_large(format!("agents: {} agents, the limit is {MAX_AGENTS}", scene.agents.len())));
     }
@@ -180,7 +202,9 @@ fn recording_of(scene: &PostedScene, history: usize, dt: f64) -> ApiResult<(Reco
             .iter()
             .enumerate()
             .map(|(k, s)| {
-                Ok([finite(s.x, &format!("{field}.history[{k}].x"))?, finite(s.y, &format!("{field}.history[{k}].y"))?])
+                let p = [finite(s.x, &format!("{field}.history[{k}].x"))?, finite(s.y, &format!("{field}.history[{k}].y"))?];
+                within(p, centre, &format!("{field}.history[{k}]"))?;
+                Ok(p)
             })
             .collect::<ApiResult<Vec<[f64; 2]>>>()?;
         let mut states: Vec<AgentState> = Vec::new();
@@ -204,6 +228,7 @@ fn recording_of(scene: &PostedScene, history: usize, dt: f64) -> ApiResult<(Reco
         tracks.push(Track { agent_type, size, first_frame: history - states.len(), states });
     }
     let mut map = Map::default();
+    let mut pieces = 0usize;
     for (i, p) in scene.polylines.iter().enumerate() {
         if p.points.len() < 2 || p.points.len() > MAX_POINTS {
             return Err(ApiError::new(
@@ -216,12 +241,19 @@ fn recording_of(scene: &PostedScene, history: usize, dt: f64) -> ApiResult<(Reco
             .iter()
             .enumerate()
             .map(|(k, q)| {
-                Ok([
+                let point = [
                     finite(q[0], &format!("polylines[{i}].points[{k}][0]"))?,
                     finite(q[1], &format!("polylines[{i}].points[{k}][1]"))?,
-                ])
+                ];
+                within(point, centre, &format!("polylines[{i}].points[{k}]"))?;
+                Ok(point)
             })
             .collect::<ApiResult<Vec<_>>>()?;
+        pieces +=
+            if p.closed { 1 } else { (crate::scene::geometry::polyline_length(&points, false) / piece_length).ceil() as usize };
+        if pieces > MAX_PIECES {
+            return Err(too_large(format!("polylines: the map cuts into more than {MAX_PIECES} pieces of {piece_length} m")));
+        }
         let constraint = if p.kind == super::dto::PolylineKind::Soft { Constraint::Soft } else { Constraint::Hard };
         map.polylines.push(Polyline { constraint, closed: p.closed, points });
     }
@@ -234,7 +266,7 @@ fn recording_of(scene: &PostedScene, history: usize, dt: f64) -> ApiResult<(Reco
         obstacles: Vec::new(),
         map,
     };
-    Ok((recording, ids))
+    Ok((recording, ids, ego))
 }
 
 /// Predicts every agent of a scene in the caller's coordinates: up to T_p states per agent
@@ -254,17 +286,31 @@ fn recording_of(scene: &PostedScene, history: usize, dt: f64) -> ApiResult<(Reco
     ))]
 async fn predict_posted(
     State(state): State<AppState>,
-    body: Result<Json<PostedScene>, JsonRejection>,
+    headers: HeaderMap,
+    body: Result<Bytes, BytesRejection>,
 ) -> ApiResult<Json<Prediction>> {
-    let Json(scene) = body?;
+    let bytes =
+        body.map_err(|r| ApiError::new(ErrorKind::PayloadTooLarge, format!("the body could not be read: {}", r.body_text())))?;
+    let json = headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).is_some_and(|v| v.starts_with("application/json"));
+    if !json {
+        return Err(ApiError::new(ErrorKind::MalformedJson, "expected a body with Content-Type: application/json"));
+    }
+    let worker_state = state.clone();
+    // Decoding, checking and cutting the map run off the async threads, inside the timeout.
+    let (model, s, set, sample, sample_ids, skipped) =
+        state.worker().prepare(move || prepare_posted(&worker_state, &bytes)).await??;
+    run(&state, model, Arc::new(set), sample, s, sample_ids, skipped).await
+}
+
+type Prepared = (Arc<ServedModel>, Settings, SampleSet, Sample, Vec<String>, Vec<Skipped>);
+
+/// The posted scene decoded, checked and made a sample, with its ids and the agents skipped.
+fn prepare_posted(state: &AppState, bytes: &[u8]) -> ApiResult<Prepared> {
+    let scene: PostedScene = super::dto::decode(bytes)?;
     let model = state.model(scene.model.as_deref())?;
     let s = settings(&model, &scene.options, "options")?;
     let cfg = &model.model.config.sample;
-    let (recording, ids) = recording_of(&scene, cfg.history, cfg.dt)?;
-    let ego = scene.ego.unwrap_or(0);
-    if ego >= recording.tracks.len() {
-        return Err(ApiError::invalid(format!("ego: {ego} is not an agent index (0..{})", recording.tracks.len())));
-    }
+    let (recording, ids, ego) = recording_of(&scene, cfg.history, cfg.dt, cfg.piece_length)?;
     let (map, sample) = scene_sample(&recording, ego, cfg.history - 1, cfg)
         .map_err(|e| ApiError::invalid(format!("{e} (agents[{ego}] has {} states)", scene.agents[ego].history.len())))?;
     let skipped = (0..recording.tracks.len())
@@ -285,5 +331,5 @@ async fn predict_posted(
         samples: Vec::new(),
         split: Split { train: vec![], val: vec![], test: vec![] },
     };
-    run(&state, model, Arc::new(set), sample, s, sample_ids, skipped).await
+    Ok((model.clone(), s, set, sample, sample_ids, skipped))
 }

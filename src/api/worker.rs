@@ -28,6 +28,16 @@ impl Worker {
         Worker { slots: Arc::new(Semaphore::new(capacity as usize)), capacity, queue_wait, timeout }
     }
 
+    /// Runs `work` (decoding and checking a request) off the async threads, within the timeout
+    /// but outside the agent budget.
+    pub async fn prepare<T: Send + 'static>(&self, work: impl FnOnce() -> T + Send + 'static) -> ApiResult<T> {
+        match tokio::time::timeout(self.timeout, tokio::task::spawn_blocking(work)).await {
+            Ok(Ok(value)) => Ok(value),
+            Ok(Err(join)) => Err(ApiError::internal(format!("request task: {join}"))),
+            Err(_) => Err(ApiError::new(ErrorKind::Timeout, format!("reading the request took longer than {:?}", self.timeout))),
+        }
+    }
+
     /// Runs `work` for a request of `agents` agents.
     pub async fn run<T: Send + 'static>(&self, agents: usize, work: impl FnOnce() -> T + Send + 'static) -> ApiResult<Timed<T>> {
         // A request larger than the whole budget takes all of it rather than waiting forever.

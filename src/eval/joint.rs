@@ -64,7 +64,9 @@ impl Joint {
             return;
         }
         let n = agents.len() as f64;
-        let mean = |k: usize, f: &dyn Fn(&[[f32; 2]], &[[f32; 2]]) -> f64| agents.iter().map(|a| f(&a.modes[k], a.truth)).sum::<f64>() / n;
+        let mean = |k: usize, f: &dyn Fn(&[[f32; 2]], &[[f32; 2]]) -> f64| {
+            agents.iter().map(|a| f(&a.modes[k], a.truth)).sum::<f64>() / n
+        };
         let ade = |m: &[[f32; 2]], t: &[[f32; 2]]| m.iter().zip(t).map(|(p, q)| err(*p, *q)).sum::<f64>() / t.len() as f64;
         let fde = |m: &[[f32; 2]], t: &[[f32; 2]]| err(m[m.len() - 1], t[t.len() - 1]);
         self.scenes += 1;

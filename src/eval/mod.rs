@@ -253,7 +253,8 @@ pub fn evaluate_some(
                 let (position, heading, speed) = ([now[0] as f64, now[1] as f64], now[2] as f64, now[3] as f64);
                 if group == Group::Vehicle {
                     let velocity = [heading.cos() * speed, heading.sin() * speed];
-                    let v = feasibility::Vehicle { size: agent.size, position, heading, velocity, hard: &hard, dt: set.config.dt };
+                    let v =
+                        feasibility::Vehicle { size: agent.size, position, heading, velocity, hard: &hard, dt: set.config.dt };
                     e.feasibility.add(&v, &pred.modes, &agent.future);
                 }
                 scene.push(SceneAgent { modes: &pred.modes, truth: &agent.future, size: agent.size, position, heading });

@@ -150,8 +150,11 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
         .into_iter()
         .filter_map(|g| {
             let (ekf, ours) = (predictors[1].groups.get(&g)?, predictors[2].groups.get(&g)?);
-            let ratios =
-                Ratios { min_ade: ours.min_ade / ekf.min_ade, min_fde: ours.min_fde / ekf.min_fde, miss_rate: ours.miss_rate / ekf.miss_rate };
+            let ratios = Ratios {
+                min_ade: ours.min_ade / ekf.min_ade,
+                min_fde: ours.min_fde / ekf.min_fde,
+                miss_rate: ours.miss_rate / ekf.miss_rate,
+            };
             Some((g, ratios))
         })
         .collect();
@@ -237,7 +240,8 @@ pub fn report_markdown(r: &ModelReport) -> String {
     );
     out += "## Table I and Table V: against the baselines\n\n";
     out += &markdown(&r.table_1);
-    out += "\n## Targets (ratio to the EKF on the test split)\n\n| agents | figure | ratio | target | |\n|---|---|---:|---:|---|\n";
+    out +=
+        "\n## Targets (ratio to the EKF on the test split)\n\n| agents | figure | ratio | target | |\n|---|---|---:|---:|---|\n";
     for (g, ratios) in &r.ratios_to_ekf {
         out += &target(*g, "minADE", ratios.min_ade, 0.25);
         out += &target(*g, "minFDE", ratios.min_fde, 0.25);

@@ -136,7 +136,9 @@ fn header(first: &str, shown: &[Group]) -> String {
 fn extra_tables(report: &Report, shown: &[Group]) -> String {
     let names: String = shown.iter().map(|g| format!(" {0} brier-minFDE | {0} ECE |", g.name())).collect();
     let rule: String = shown.iter().map(|_| "---:|---:|").collect();
-    let mut out = format!("\nMode probabilities (brier-minFDE = minFDE + (1 − p_best)²; ECE of the top-1 probability):\n\n| method |{names}\n|---|{rule}\n");
+    let mut out = format!(
+        "\nMode probabilities (brier-minFDE = minFDE + (1 − p_best)²; ECE of the top-1 probability):\n\n| method |{names}\n|---|{rule}\n"
+    );
     for p in &report.predictors {
         let cells: String = shown
             .iter()
