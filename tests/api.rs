@@ -384,6 +384,57 @@ async fn evaluation_jobs_report_progress_and_results() {
     expect_error(&state, "POST", url, Some(r#"{"dataset": "x", "predictor": "cv"}"#), StatusCode::NOT_FOUND, "not_found", "x")
         .await;
     expect_error(&state, "GET", "/api/v1/evaluations/99", None, StatusCode::NOT_FOUND, "not_found", "99").await;
+
+    // The list holds both jobs, without their reports; a finished job can be forgotten.
+    let (s, list) = json_of(&state, "GET", url, None).await;
+    assert_eq!(s, StatusCode::OK);
+    let ids: Vec<u64> = list.as_array().unwrap().iter().map(|j| j["id"].as_u64().unwrap()).collect();
+    assert_eq!(ids.len(), 2, "{list}");
+    assert!(list[0]["result"].is_null() && list[0]["state"] == "done");
+    let (s, _, _) = call(&state, "DELETE", &format!("{url}/{}", ids[0]), None).await;
+    assert_eq!(s, StatusCode::NO_CONTENT);
+    expect_error(&state, "GET", &format!("{url}/{}", ids[0]), None, StatusCode::NOT_FOUND, "not_found", "").await;
+}
+
+#[tokio::test]
+async fn evaluation_jobs_are_cancelled_and_evicted() {
+    let state = ready_state(ServerConfig::default());
+    let url = "/api/v1/evaluations";
+    // A long job (every scene of the set with the model), cancelled at once.
+    let (s, job) = json_of(&state, "POST", url, Some(r#"{"dataset": "sim", "split": "all", "predictor": "model"}"#)).await;
+    assert_eq!(s, StatusCode::ACCEPTED);
+    let id = job["id"].as_u64().unwrap();
+    let (s, _, _) = call(&state, "DELETE", &format!("{url}/{id}"), None).await;
+    assert_eq!(s, StatusCode::ACCEPTED);
+    let mut last = Value::Null;
+    for _ in 0..400 {
+        last = json_of(&state, "GET", &format!("{url}/{id}"), None).await.1;
+        if last["state"] != "running" {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(25)).await;
+    }
+    assert_eq!(last["state"], "cancelled", "{last}");
+    assert!(last["done"].as_u64().unwrap() < last["total"].as_u64().unwrap(), "{last}");
+    // Many short jobs: only the newest finished ones are kept.
+    for _ in 0..parkdiffusion::api::evaluations::MAX_FINISHED + 5 {
+        let body = r#"{"dataset": "sim", "split": "all", "predictor": "cv", "limit": 1}"#;
+        loop {
+            let (s, _) = json_of(&state, "POST", url, Some(body)).await;
+            if s == StatusCode::ACCEPTED {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+    }
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let list = json_of(&state, "GET", url, None).await.1;
+    assert!(
+        list.as_array().unwrap().len() <= parkdiffusion::api::evaluations::MAX_FINISHED + 1,
+        "{}",
+        list.as_array().unwrap().len()
+    );
+    expect_error(&state, "DELETE", &format!("{url}/{id}"), None, StatusCode::NOT_FOUND, "not_found", "").await;
 }
 
 #[tokio::test]
@@ -395,7 +446,7 @@ async fn metrics_docs_and_the_page() {
     let text = String::from_utf8(body).unwrap();
     assert_eq!(s, StatusCode::OK);
     assert!(headers[header::CONTENT_TYPE].to_str().unwrap().starts_with("text/plain"));
-    assert!(text.contains(r#"parkdiffusion_requests_total{method="GET",route="/api/v1/health",status="200"} 1"#), "{text}");
+    assert!(text.contains(r#"parkdiffusion_requests_total{method="GET",route="/api/v1/health",status="2xx"} 1"#), "{text}");
     assert!(text.contains("parkdiffusion_inference_seconds_count 1"), "{text}");
     assert!(text.contains("parkdiffusion_agents_per_prediction_bucket"), "{text}");
     let (s, _, page) = call(&state, "GET", "/", None).await;

@@ -7,7 +7,6 @@ use parkdiffusion::eval::{Evaluation, Group, Protocol, Scope, evaluate_some};
 use parkdiffusion::sample::{SampleConfig, SplitName};
 use std::fmt::Write;
 use std::path::Path;
-use std::sync::atomic::AtomicUsize;
 
 /// Rows `frame agent x y`, ten frame ids per 0.4 s step, as the ETH/UCY files have them.
 fn table(rows: &[(u32, u32, f64, f64)]) -> String {
@@ -55,7 +54,7 @@ fn score(dir: &Path, protocol: Protocol) -> Evaluation {
         (&["train/train_scene".to_string()][..], &["val/val_scene".to_string()][..])
     );
     let scope = Scope { split: SplitName::Test, limit: None, protocol };
-    evaluate_some(&set, &ConstantVelocity, scope, None, &AtomicUsize::new(0)).unwrap()
+    evaluate_some(&set, &ConstantVelocity, scope, None, &Default::default()).unwrap()
 }
 
 #[test]

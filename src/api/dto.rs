@@ -324,17 +324,19 @@ pub enum JobState {
     Running,
     Done,
     Failed,
+    /// Stopped by `DELETE /evaluations/{id}`.
+    Cancelled,
 }
 
 #[derive(Serialize, ToSchema)]
 pub struct EvaluationJob {
-    pub id: usize,
+    pub id: u64,
     pub state: JobState,
     pub request: EvaluationRequest,
     /// Scenes scored so far, of `total`.
     pub done: usize,
     pub total: usize,
-    /// The Table I / Table V report, once done.
+    /// The Table I / Table V report, once done (left out of the job list).
     #[schema(value_type = Option<Object>)]
     pub result: Option<serde_json::Value>,
     pub error: Option<String>,

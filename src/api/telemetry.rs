@@ -1,6 +1,8 @@
-//! Prometheus text metrics for `/metrics`: requests by route and status, request latency, queue
-//! time, agents per prediction and inference time. Histograms are cumulative, as Prometheus
-//! expects.
+//! Prometheus text metrics for `/metrics`: requests by method, route and status class, request
+//! latency, queue time, agents per prediction and inference time. Histograms are cumulative, as
+//! Prometheus expects. Every label comes from a fixed set (the standard methods, the router's
+//! route templates, the five status classes; anything else is `other`), so no request can add
+//! series.
 
 use axum::extract::{MatchedPath, Request, State};
 use axum::middleware::Next;
@@ -46,7 +48,7 @@ impl Histogram {
 }
 
 struct Inner {
-    requests: BTreeMap<(String, String, u16), u64>,
+    requests: BTreeMap<(&'static str, String, &'static str), u64>,
     latency: BTreeMap<String, Histogram>,
     queue: Histogram,
     agents: Histogram,
@@ -73,9 +75,10 @@ impl Telemetry {
         self.0.lock().unwrap_or_else(|p| p.into_inner())
     }
 
+    /// Counts a request; `route` must be a route template of the router (or `unmatched`).
     pub fn request(&self, method: &str, route: &str, status: u16, seconds: f64) {
         let mut i = self.inner();
-        *i.requests.entry((method.to_string(), route.to_string(), status)).or_default() += 1;
+        *i.requests.entry((method_label(method), route.to_string(), status_class(status))).or_default() += 1;
         i.latency.entry(route.to_string()).or_insert_with(|| Histogram::new(&SECONDS)).observe(seconds);
     }
 
@@ -110,6 +113,24 @@ impl Telemetry {
     }
 }
 
+/// The method as a label: one of the standard methods, else `other`.
+fn method_label(method: &str) -> &'static str {
+    const KNOWN: [&str; 7] = ["GET", "HEAD", "POST", "PUT", "DELETE", "OPTIONS", "PATCH"];
+    KNOWN.into_iter().find(|m| *m == method).unwrap_or("other")
+}
+
+/// The status as a label: its class.
+fn status_class(status: u16) -> &'static str {
+    match status / 100 {
+        1 => "1xx",
+        2 => "2xx",
+        3 => "3xx",
+        4 => "4xx",
+        5 => "5xx",
+        _ => "other",
+    }
+}
+
 /// Middleware: counts every request under its route template (not its raw path, so that ids do
 /// not explode the label set).
 pub async fn track(State(state): State<super::AppState>, request: Request, next: Next) -> Response {
@@ -119,4 +140,22 @@ pub async fn track(State(state): State<super::AppState>, request: Request, next:
     let response = next.run(request).await;
     state.telemetry().request(&method, &route, response.status().as_u16(), started.elapsed().as_secs_f64());
     response
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn requests_cannot_add_series() {
+        let t = Telemetry::default();
+        for k in 0..3000 {
+            t.request(&format!("MADE{k}"), "unmatched", 200 + (k % 400) as u16, 0.001);
+        }
+        t.request("GET", "/api/v1/health", 200, 0.001);
+        let series = t.inner().requests.len();
+        // other × unmatched × {2xx, 3xx, 4xx, 5xx}, and the one GET.
+        assert_eq!(series, 5);
+        assert!(t.render().contains("parkdiffusion_requests_total{method=\"other\",route=\"unmatched\",status=\"4xx\"}"));
+    }
 }

@@ -12,7 +12,6 @@ use parkdiffusion::predict::Predictor;
 use parkdiffusion::train::checkpoint::load_model;
 use parkdiffusion::{Error, Result};
 use std::path::PathBuf;
-use std::sync::atomic::AtomicUsize;
 
 /// How the model predicts: K and the denoising steps (the trained values by default), and the
 /// percentage of polylines hidden.
@@ -71,7 +70,7 @@ pub fn run(
     let mut count = 0;
     for p in &predictors {
         let out = dump_file.as_mut().map(|f| f as &mut dyn std::io::Write);
-        let e = evaluate_some(&set, p.as_ref(), scope, out, &AtomicUsize::new(0))?;
+        let e = evaluate_some(&set, p.as_ref(), scope, out, &Default::default())?;
         count = e.samples;
         reports.push(predictor_report(&p.name(), &e));
     }

@@ -16,7 +16,6 @@ use parkdiffusion::sample::{SampleConfig, SplitName};
 use parkdiffusion::train::{TrainConfig, train};
 use parkdiffusion::{Error, Result};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicUsize;
 
 /// The stated default budget: K = 20, 6,000 samples per epoch, 2 + 3 epochs.
 fn default_budget() -> TrainConfig {
@@ -44,7 +43,7 @@ pub fn run(data: &Path, config: Option<&Path>, out: &Path, json: Option<&Path>) 
     let mut reports = Vec::new();
     let mut samples = 0;
     for p in predictors {
-        let e = evaluate_some(&set, p, scope, None, &AtomicUsize::new(0))?;
+        let e = evaluate_some(&set, p, scope, None, &Default::default())?;
         samples = e.samples;
         reports.push(predictor_report(&p.name(), &e));
     }

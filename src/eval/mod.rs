@@ -20,7 +20,7 @@ use probability::Calibration;
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::io::Write;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// A progress bar with counts, rate and ETA.
 pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
@@ -165,7 +165,15 @@ pub fn evaluate(
     split: SplitName,
     dump: Option<&mut dyn Write>,
 ) -> Result<Evaluation> {
-    evaluate_some(set, predictor, Scope::split(split), dump, &AtomicUsize::new(0))
+    evaluate_some(set, predictor, Scope::split(split), dump, &Progress::default())
+}
+
+/// An evaluation's progress as others see it (a server's job): samples done, and a request to
+/// stop.
+#[derive(Debug, Default)]
+pub struct Progress {
+    pub done: AtomicUsize,
+    pub cancel: AtomicBool,
 }
 
 /// Under [`Protocol::Once`] and [`Protocol::Standard`], the (sample, agent) pairs that are scored;
@@ -186,13 +194,14 @@ fn once_per_window(chosen: &[(usize, &crate::sample::Sample)], full_history: boo
     owner.into_values().collect()
 }
 
-/// [`evaluate`] within `scope`, counting the samples done in `done` (for a job's progress).
+/// [`evaluate`] within `scope`, counting the samples done in `shared`; stops with an error soon
+/// after `shared.cancel` is set.
 pub fn evaluate_some(
     set: &SampleSet,
     predictor: &dyn Predictor,
     scope: Scope,
     dump: Option<&mut dyn Write>,
-    done: &AtomicUsize,
+    shared: &Progress,
 ) -> Result<Evaluation> {
     use rayon::prelude::*;
     let split = scope.split;
@@ -220,6 +229,9 @@ pub fn evaluate_some(
     let (evaluation, lines) = chosen
         .par_iter()
         .map(|&(index, sample)| -> Result<(Evaluation, Vec<String>)> {
+            if shared.cancel.load(Ordering::Relaxed) {
+                return Err(Error::Invalid("the evaluation was cancelled".into()));
+            }
             let mut e = Evaluation { samples: 1, ..Default::default() };
             let bucket = bucket_of(sample.agents.len());
             *e.bucket_samples.entry(bucket).or_default() += 1;
@@ -276,7 +288,7 @@ pub fn evaluate_some(
             }
             e.joint.add(&scene);
             bar.inc(1);
-            done.fetch_add(1, Ordering::Relaxed);
+            shared.done.fetch_add(1, Ordering::Relaxed);
             Ok((e, lines))
         })
         .try_reduce(
