@@ -77,6 +77,34 @@ fn padding_never_changes_real_agents() {
     assert!(diff < 1e-4, "padding moved a real agent's prediction by {diff}");
 }
 
+/// Values in the padded history steps of agents seen for only part of the history cannot change
+/// any output.
+#[test]
+fn padded_history_steps_cannot_change_any_output() {
+    let set = samples_of(9);
+    let (_, m) = model(&set);
+    let partial: Vec<usize> = (0..set.samples.len())
+        .filter(|&i| set.samples[i].agents.iter().any(|a| a.history_valid.iter().any(|v| !v)))
+        .take(4)
+        .collect();
+    assert!(!partial.is_empty(), "no agent with a partial history to test");
+    let b = batch(&set, &partial, 64, 48);
+    let clean = m.predict(&b, None).unwrap();
+    let mut garbage = b.clone();
+    let noise = Tensor::randn(0f32, 50.0, b.features.shape(), &Device::Cpu).unwrap();
+    // The missing steps of real agents (padding agents are masked out as a whole).
+    let missing = (b.step_mask.ones_like().unwrap() - &b.step_mask).unwrap();
+    let padded = missing.broadcast_mul(&b.agent_mask.unsqueeze(2).unwrap()).unwrap().unsqueeze(3).unwrap();
+    garbage.features = (&b.features + noise.broadcast_mul(&padded).unwrap()).unwrap();
+    let dirty = m.predict(&garbage, None).unwrap();
+    let real = |t: &Tensor| t.broadcast_mul(&b.agent_mask.unsqueeze(2).unwrap()).unwrap();
+    let (ct, dt) = (clean.trajectories.flatten_from(2).unwrap(), dirty.trajectories.flatten_from(2).unwrap());
+    for (x, y) in [(real(&ct), real(&dt)), (real(&clean.probabilities), real(&dirty.probabilities))] {
+        let diff = (x - y).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+        assert!(diff < 1e-5, "values in padded steps moved an output by {diff}");
+    }
+}
+
 #[test]
 fn no_polylines_at_all_is_fine() {
     let set = samples();

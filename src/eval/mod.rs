@@ -71,6 +71,8 @@ pub struct Evaluation {
     pub moving: BTreeMap<Group, Accumulator>,
     pub buckets: BTreeMap<usize, BTreeMap<Group, Accumulator>>,
     pub bucket_samples: BTreeMap<usize, usize>,
+    /// The same per number of observed history steps (agents that just appeared have few).
+    pub by_history: BTreeMap<usize, BTreeMap<Group, Accumulator>>,
     /// Mode probabilities per group ([`probability`]).
     pub probability: BTreeMap<Group, Calibration>,
     /// Vehicle modes against the map and the kinematic limits ([`feasibility`]).
@@ -92,10 +94,12 @@ impl Evaluation {
                 mine.entry(g).or_default().merge(&a);
             }
         }
-        for (b, groups) in o.buckets {
-            let mine = self.buckets.entry(b).or_default();
-            for (g, a) in groups {
-                mine.entry(g).or_default().merge(&a);
+        for (all, theirs) in [(&mut self.buckets, o.buckets), (&mut self.by_history, o.by_history)] {
+            for (b, groups) in theirs {
+                let mine = all.entry(b).or_default();
+                for (g, a) in groups {
+                    mine.entry(g).or_default().merge(&a);
+                }
             }
         }
         for (b, n) in o.bucket_samples {
@@ -253,7 +257,9 @@ pub fn evaluate_some(
                     continue;
                 };
                 let moving = !agent.still();
+                let observed = agent.history_valid.iter().filter(|v| **v).count();
                 for g in [group, Group::All] {
+                    e.by_history.entry(observed).or_default().entry(g).or_default().add(&s);
                     e.groups.entry(g).or_default().add(&s);
                     if moving {
                         e.moving.entry(g).or_default().add(&s);

@@ -38,6 +38,8 @@ pub struct PredictorReport {
     #[serde(default)]
     pub moving: BTreeMap<Group, Summary>,
     pub buckets: Vec<BucketRow>,
+    /// Per number of observed history steps (1 … T_p).
+    pub by_history: BTreeMap<usize, BTreeMap<Group, Summary>>,
     /// brier-minFDE and the reliability of the top-1 probability, per group.
     pub probability: BTreeMap<Group, CalibrationSummary>,
     /// Vehicle modes off the map or beyond the kinematic limits (and the ground truth's floor).
@@ -95,6 +97,7 @@ pub fn predictor_report(name: &str, e: &Evaluation) -> PredictorReport {
         groups: summaries(&e.groups),
         moving: summaries(&e.moving),
         buckets,
+        by_history: e.by_history.iter().map(|(n, groups)| (*n, summaries(groups))).collect(),
         probability: e.probability.iter().filter_map(|(g, c)| Some((*g, c.summary()?))).collect(),
         feasibility: e.feasibility.summary(),
         joint: e.joint.summary(),
@@ -130,6 +133,29 @@ fn header(first: &str, shown: &[Group]) -> String {
     let names: String = shown.iter().map(|g| format!(" {0} minADE | {0} minFDE | {0} MR [%] |", g.name())).collect();
     let rule: String = shown.iter().map(|_| "---:|---:|---:|").collect();
     format!("| {first} |{names}\n|---|{rule}\n")
+}
+
+/// All-agent minFDE per number of observed history steps, one column per predictor.
+fn history_table(report: &Report) -> String {
+    let steps: std::collections::BTreeSet<usize> = report.predictors.iter().flat_map(|p| p.by_history.keys().copied()).collect();
+    if steps.is_empty() {
+        return String::new();
+    }
+    let names: String = report.predictors.iter().map(|p| format!(" {} minFDE |", p.predictor)).collect();
+    let mut out = format!(
+        "\nBy observed history steps (all agents; agents that just appeared have few):\n\n| steps | agents |{names}\n|---:|---:|{}\n",
+        "---:|".repeat(report.predictors.len())
+    );
+    for n in steps {
+        let agents = report.predictors.first().and_then(|p| p.by_history.get(&n)?.get(&Group::All)).map_or(0, |s| s.agents);
+        let cells: String = report
+            .predictors
+            .iter()
+            .map(|p| p.by_history.get(&n).and_then(|g| g.get(&Group::All)).map_or(" – |".into(), |s| format!(" {:.2} |", s.min_fde)))
+            .collect();
+        out += &format!("| {n} | {agents} |{cells}\n");
+    }
+    out
 }
 
 /// The probability, feasibility and scene tables, one row per predictor.
@@ -207,6 +233,7 @@ pub fn markdown(report: &Report) -> String {
         out += &format!("\nScored agents standing still over their whole window: {}.\n", still.join(", "));
     }
     out += &extra_tables(report, &shown);
+    out += &history_table(report);
     for p in &report.predictors {
         out += &format!("\nTable V layout for `{}` (agents per sample, the ego included):\n\n", p.predictor);
         out += &header("agents | share [%]", &shown).replacen("|---|", "|---|---:|", 1);

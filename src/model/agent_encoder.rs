@@ -41,8 +41,10 @@ impl AgentEncoder {
     /// `features` [b, a, t, F], `step_mask` [b, a, t], `agent_mask` [b, a] → [b, a, dim].
     pub fn forward(&self, features: &Tensor, step_mask: &Tensor, agent_mask: &Tensor) -> Result<Tensor> {
         let (b, a, t, _) = features.dims4()?;
-        // The step mask rides along as a feature, so that a missing step is not a zero state.
-        let x = Tensor::cat(&[&features.broadcast_mul(&self.scale)?, &step_mask.unsqueeze(3)?], 3)?;
+        // Whatever a padded step holds is zeroed here, so that it cannot reach any output; the
+        // step mask rides along as a feature, so that a missing step is not a zero state.
+        let mask = step_mask.unsqueeze(3)?;
+        let x = Tensor::cat(&[&features.broadcast_mul(&self.scale)?.broadcast_mul(&mask)?, &mask], 3)?;
         let projected = apply(&self.project, &x.reshape((b, a, t * (FEATURES + 1)))?)?;
         let mut refined = projected.clone();
         for layer in &self.layers {

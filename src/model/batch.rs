@@ -4,6 +4,7 @@
 use crate::sample::{FEATURES, Padded, Sample, SampleSet};
 use candle_core::{Device, Result, Tensor};
 
+#[derive(Clone)]
 pub struct Batch {
     /// [b, a, t_p, FEATURES]
     pub features: Tensor,
