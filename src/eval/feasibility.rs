@@ -5,7 +5,11 @@
 //!   outline, a curb) of the sample at any future step;
 //! - kinematics: at any step ‖a‖ > μg (from the current velocity: the first step's
 //!   2·(p₁ − v₀·dt)/dt², then every second difference), or the path turns tighter than
-//!   [`MAX_CURVATURE`] between two steps that each move more than [`MOVING`].
+//!   [`MAX_CURVATURE`] between two steps that each move more than [`CURVE_STEP`] (slower, a
+//!   tracker's jitter would pass for steering).
+//!
+//! A box turns with the motion only over steps longer than [`HEADING_STEP`], so that jitter does
+//! not spin a standing vehicle into its neighbours.
 //!
 //! The same figures for the ground truth are the floor that tracking noise and the map's own
 //! accuracy set. Hard pieces are taken as open polylines.
@@ -17,7 +21,9 @@ use serde::Serialize;
 /// The tightest turn counted as drivable, 1/m: a radius of 3.5 m, below any car's turning circle.
 pub const MAX_CURVATURE: f64 = 1.0 / 3.5;
 /// Steps shorter than this (metres) carry no heading.
-pub const MOVING: f64 = 0.3;
+pub const HEADING_STEP: f64 = 0.3;
+/// Steps shorter than this (metres) are not judged for curvature.
+pub const CURVE_STEP: f64 = 1.0;
 /// Slack on μg for the rounding of recorded positions, m/s².
 const SLACK: f64 = 0.05;
 
@@ -29,12 +35,12 @@ pub fn footprints(points: &[[f32; 2]], size: [f32; 2], heading: f64, from: Point
         .map(|p| {
             let p = [p[0] as f64, p[1] as f64];
             let (dx, dy) = (p[0] - last[0], p[1] - last[1]);
-            if dx.hypot(dy) > 0.05 {
+            if dx.hypot(dy) > HEADING_STEP {
                 let motion = dy.atan2(dx);
                 // Moving against the body's heading is reversing: the body keeps its way round.
                 h = if (motion - h).cos() < 0.0 { motion + std::f64::consts::PI } else { motion };
+                last = p;
             }
-            last = p;
             rectangle(p[0], p[1], h, size[0] as f64, size[1] as f64)
         })
         .collect()
@@ -86,7 +92,7 @@ pub fn beyond_limits(points: &[[f32; 2]], from: Point, v0: Point, dt: f64) -> bo
         let a = [(d2[0] - d1[0]) / (dt * dt), (d2[1] - d1[1]) / (dt * dt)];
         let (l1, l2) = (d1[0].hypot(d1[1]), d2[0].hypot(d2[1]));
         let turn = (d1[0] * d2[1] - d1[1] * d2[0]).atan2(d1[0] * d2[0] + d1[1] * d2[1]).abs();
-        a[0].hypot(a[1]) > limit || (l1 > MOVING && l2 > MOVING && turn / ((l1 + l2) / 2.0) > MAX_CURVATURE)
+        a[0].hypot(a[1]) > limit || (l1 > CURVE_STEP && l2 > CURVE_STEP && turn / ((l1 + l2) / 2.0) > MAX_CURVATURE)
     });
     first || later
 }
@@ -187,6 +193,7 @@ mod tests {
         assert!(!beyond_limits(&through, [0.0, 0.0], [5.0, 0.0], 0.4));
         // A right angle after 2 m: curvature (π/2) / 2 m ≈ 0.79 /m > 1/3.5.
         let corner = [[2.0f32, 0.0], [2.0, 2.0]];
+        assert!(!beyond_limits(&[[0.5f32, 0.0], [0.5, 0.5]], [0.0, 0.0], [1.25, 0.0], 0.4), "too slow to judge");
         assert!(beyond_limits(&corner, [0.0, 0.0], [5.0, 0.0], 0.4));
         // Reversing keeps the body's heading: a box 2 m behind, turned the same way.
         let back = footprints(&[[-2.0, 0.0]], size, 0.0, [0.0, 0.0]);

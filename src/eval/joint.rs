@@ -3,9 +3,10 @@
 //! first) — and
 //! - minJADE / minJFDE: the smallest over k of the mean ADE / FDE over the scene's scored agents,
 //!   k up to the fewest modes any of them has;
-//! - overlap rate: the share of scenes (with two or more scored agents) in which the boxes of two
-//!   agents, carried along their most probable modes, overlap at the same step; the same for the
-//!   ground truth is the floor that tracking noise sets.
+//! - overlap rate: the share of scenes (with two or more scored agents) in which the boxes of a
+//!   vehicle and another agent, carried along their most probable modes, overlap at the same step
+//!   (pedestrians brush past one another; that is no collision); the same for the ground truth is
+//!   the floor that tracking noise sets.
 
 use super::feasibility::footprints;
 use crate::scene::geometry::{Point, rectangles_overlap};
@@ -18,6 +19,7 @@ pub struct SceneAgent<'a> {
     pub size: [f32; 2],
     pub position: Point,
     pub heading: f64,
+    pub vehicle: bool,
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -53,7 +55,11 @@ fn collide(x: &SceneAgent, a: &[[f32; 2]], y: &SceneAgent, b: &[[f32; 2]]) -> bo
 }
 
 fn any_pair<'a>(agents: &'a [SceneAgent<'a>], path: impl Fn(&'a SceneAgent<'a>) -> &'a [[f32; 2]]) -> bool {
-    (0..agents.len()).any(|i| (i + 1..agents.len()).any(|j| collide(&agents[i], path(&agents[i]), &agents[j], path(&agents[j]))))
+    let pair = |i: usize, j: usize| {
+        let (x, y) = (&agents[i], &agents[j]);
+        (x.vehicle || y.vehicle) && collide(x, path(x), y, path(y))
+    };
+    (0..agents.len()).any(|i| (i + 1..agents.len()).any(|j| pair(i, j)))
 }
 
 impl Joint {
@@ -112,7 +118,14 @@ mod tests {
         let (left_truth, right_truth) = (vec![[-5.0f32, 0.0], [-5.0, 0.0]], vec![[5.0f32, 0.0], [5.0, 0.0]]);
         let left = vec![vec![[-2.0f32, 0.0], [0.0, 0.0]], left_truth.clone()];
         let right = vec![vec![[2.0f32, 0.0], [0.0, 0.0]], right_truth.clone()];
-        let agent = |modes, truth, x: f64, heading| SceneAgent { modes, truth, size: [4.0, 2.0], position: [x, 0.0], heading };
+        let agent = |modes, truth, x: f64, heading| SceneAgent {
+            modes,
+            truth,
+            size: [4.0, 2.0],
+            position: [x, 0.0],
+            heading,
+            vehicle: true,
+        };
         let scene = [agent(&left, &left_truth, -5.0, 0.0), agent(&right, &right_truth, 5.0, std::f64::consts::PI)];
         let mut j = Joint::default();
         j.add(&scene);

@@ -275,7 +275,8 @@ pub fn evaluate_some(
                         feasibility::Vehicle { size: agent.size, position, heading, velocity, hard: &hard, dt: set.config.dt };
                     e.feasibility.add(&v, &pred.modes, &agent.future);
                 }
-                scene.push(SceneAgent { modes: &pred.modes, truth: &agent.future, size: agent.size, position, heading });
+                let vehicle = group == Group::Vehicle;
+                scene.push(SceneAgent { modes: &pred.modes, truth: &agent.future, size: agent.size, position, heading, vehicle });
                 if want_dump {
                     let world = |p: &[f32; 2]| sample.ego.to_world([p[0] as f64, p[1] as f64]);
                     let line = DumpLine {

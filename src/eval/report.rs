@@ -151,7 +151,9 @@ fn history_table(report: &Report) -> String {
         let cells: String = report
             .predictors
             .iter()
-            .map(|p| p.by_history.get(&n).and_then(|g| g.get(&Group::All)).map_or(" – |".into(), |s| format!(" {:.2} |", s.min_fde)))
+            .map(|p| {
+                p.by_history.get(&n).and_then(|g| g.get(&Group::All)).map_or(" – |".into(), |s| format!(" {:.2} |", s.min_fde))
+            })
             .collect();
         out += &format!("| {n} | {agents} |{cells}\n");
     }
