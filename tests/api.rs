@@ -529,3 +529,69 @@ async fn several_models_and_datasets_are_served_side_by_side() {
     expect_error(&state, "POST", "/api/v1/predict", Some(&p.to_string()), StatusCode::NOT_FOUND, "not_found", "nope").await;
     expect_error(&state, "GET", "/api/v1/models/other/report", None, StatusCode::NOT_FOUND, "not_found", "report").await;
 }
+
+/// Serves `state` on a loopback port until the returned sender fires; the server's task.
+async fn serving(state: AppState) -> (std::net::SocketAddr, tokio::sync::oneshot::Sender<()>, tokio::task::JoinHandle<()>) {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let task = tokio::spawn(async move {
+        parkdiffusion::api::serve_until(state, listener, async {
+            stopped.await.ok();
+        })
+        .await
+        .unwrap();
+    });
+    (addr, stop, task)
+}
+
+/// Reads until the server closes the connection (or 5 s pass); what it sent, and how long it took.
+async fn until_closed(stream: &mut tokio::net::TcpStream) -> (String, Duration) {
+    use tokio::io::AsyncReadExt;
+    let started = std::time::Instant::now();
+    let mut got = Vec::new();
+    let _ = tokio::time::timeout(Duration::from_secs(5), stream.read_to_end(&mut got)).await;
+    (String::from_utf8_lossy(&got).to_string(), started.elapsed())
+}
+
+#[tokio::test]
+async fn half_sent_requests_are_closed_and_shutdown_has_a_deadline() {
+    use tokio::io::AsyncWriteExt;
+    let config = ServerConfig {
+        header_timeout: Duration::from_millis(300),
+        body_timeout: Duration::from_millis(300),
+        shutdown_grace: Duration::from_millis(500),
+        ..Default::default()
+    };
+    let (addr, stop, task) = serving(ready_state(config)).await;
+    // Headers that never end: the connection is closed after the header timeout.
+    let mut slow = tokio::net::TcpStream::connect(addr).await.unwrap();
+    slow.write_all(b"GET /api/v1/health HTTP/1.1\r\nHost: x\r\n").await.unwrap();
+    let (_, took) = until_closed(&mut slow).await;
+    assert!(took < Duration::from_secs(3), "a half-sent header was held {took:?}");
+    // A body shorter than its Content-Length: answered 408 after the body timeout.
+    let mut short = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let head = "POST /api/v1/predict HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 1000\r\n\r\n{";
+    short.write_all(head.as_bytes()).await.unwrap();
+    let (answer, took) = until_closed(&mut short).await;
+    assert!(answer.starts_with("HTTP/1.1 408") || answer.is_empty(), "{answer}");
+    assert!(took < Duration::from_secs(3), "a short body was held {took:?}");
+    // Health answers beside a hundred idle connections.
+    let mut idle = Vec::new();
+    for _ in 0..100 {
+        idle.push(tokio::net::TcpStream::connect(addr).await.unwrap());
+    }
+    let mut probe = tokio::net::TcpStream::connect(addr).await.unwrap();
+    probe.write_all(b"GET /api/v1/health HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").await.unwrap();
+    let (answer, _) = until_closed(&mut probe).await;
+    assert!(answer.starts_with("HTTP/1.1 200"), "{answer}");
+    // Stopping with a client that keeps its connection open: the server exits within the grace.
+    let mut held = tokio::net::TcpStream::connect(addr).await.unwrap();
+    held.write_all(b"GET /api/v1/health HTTP/1.1\r\nHost: x\r\n\r\n").await.unwrap();
+    tokio::time::sleep(Duration::from_millis(50)).await;
+    let started = std::time::Instant::now();
+    stop.send(()).unwrap();
+    tokio::time::timeout(Duration::from_secs(3), task).await.expect("the server exits").unwrap();
+    assert!(started.elapsed() < Duration::from_secs(2), "shutdown took {:?}", started.elapsed());
+    drop((idle, held));
+}

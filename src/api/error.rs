@@ -3,7 +3,7 @@
 //! "internal error".
 
 use axum::Json;
-use axum::extract::rejection::{JsonRejection, PathRejection, QueryRejection};
+use axum::extract::rejection::{BytesRejection, JsonRejection, PathRejection, QueryRejection};
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
@@ -21,6 +21,8 @@ pub enum ErrorKind {
     TooLarge,
     /// The body is over the configured body limit.
     PayloadTooLarge,
+    /// The body did not arrive in full within the body timeout.
+    IncompleteBody,
     /// No such dataset, scene, model or job.
     NotFound,
     /// The model is still loading.
@@ -41,6 +43,7 @@ impl ErrorKind {
             ErrorKind::InvalidField => StatusCode::UNPROCESSABLE_ENTITY,
             ErrorKind::TooLarge => StatusCode::UNPROCESSABLE_ENTITY,
             ErrorKind::PayloadTooLarge => StatusCode::PAYLOAD_TOO_LARGE,
+            ErrorKind::IncompleteBody => StatusCode::REQUEST_TIMEOUT,
             ErrorKind::NotFound => StatusCode::NOT_FOUND,
             ErrorKind::NotReady => StatusCode::SERVICE_UNAVAILABLE,
             ErrorKind::Busy => StatusCode::TOO_MANY_REQUESTS,
@@ -93,8 +96,20 @@ impl IntoResponse for ApiError {
     }
 }
 
+impl From<BytesRejection> for ApiError {
+    fn from(r: BytesRejection) -> ApiError {
+        match r.status() {
+            StatusCode::PAYLOAD_TOO_LARGE => ApiError::new(ErrorKind::PayloadTooLarge, "the body is over the body limit"),
+            _ => ApiError::new(ErrorKind::IncompleteBody, "the body did not arrive in full in time"),
+        }
+    }
+}
+
 impl From<JsonRejection> for ApiError {
     fn from(r: JsonRejection) -> ApiError {
+        if let JsonRejection::BytesRejection(b) = r {
+            return b.into();
+        }
         match r.status() {
             StatusCode::PAYLOAD_TOO_LARGE => ApiError::new(ErrorKind::PayloadTooLarge, "the body is over the body limit"),
             // axum names the failing field (with its path) in the body text.

@@ -57,6 +57,15 @@ pub struct ServerConfig {
     pub queue_wait: Duration,
     pub timeout: Duration,
     pub static_dir: PathBuf,
+    /// A connection whose request headers take longer than this to arrive (the first request's or,
+    /// kept alive, the next one's) is closed.
+    pub header_timeout: Duration,
+    /// A request whose body takes longer than this to arrive is answered 408.
+    pub body_timeout: Duration,
+    /// Connections served at once; more wait in the listen backlog.
+    pub max_connections: usize,
+    /// After SIGINT / SIGTERM, requests in flight get this long before the server exits anyway.
+    pub shutdown_grace: Duration,
 }
 
 impl Default for ServerConfig {
@@ -68,6 +77,10 @@ impl Default for ServerConfig {
             queue_wait: Duration::from_millis(250),
             timeout: Duration::from_secs(10),
             static_dir: PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/static")),
+            header_timeout: Duration::from_secs(10),
+            body_timeout: Duration::from_secs(30),
+            max_connections: 1024,
+            shutdown_grace: Duration::from_secs(10),
         }
     }
 }
@@ -172,7 +185,7 @@ impl AppState {
         title = "ParkDiffusion API",
         description = "Multi-agent, multi-modal trajectory prediction for parking lots (ParkDiffusion). \
 Errors share one shape, `{kind, message}`; the status of each kind: malformed_json 400, invalid_field 422, too_large 422, \
-payload_too_large 413, not_found 404, not_ready 503, busy 429 (with Retry-After), timeout 504, internal 500. \
+payload_too_large 413, incomplete_body 408, not_found 404, not_ready 503, busy 429 (with Retry-After), timeout 504, internal 500. \
 Limits of a posted scene: 64 agents, T_p states per agent, 256 polylines of at most 512 points; request bodies \
 up to 1 MiB by default (`serve --body-limit`). Coordinates are metres, angles radians, times seconds."
     ),
@@ -215,6 +228,7 @@ pub fn app(state: AppState) -> Router {
         .fallback_service(ServeDir::new(&config.static_dir))
         .layer(axum::middleware::from_fn_with_state(state.clone(), telemetry::track))
         .layer(DefaultBodyLimit::max(config.body_limit))
+        .layer(tower_http::timeout::RequestBodyTimeoutLayer::new(config.body_timeout))
         .layer(cors)
         // 5xx answers are expected while loading (503) or saturated (504); internal errors are
         // logged with their detail where they happen, so the trace only warns.
@@ -226,9 +240,60 @@ async fn metrics(axum::extract::State(state): axum::extract::State<AppState>) ->
     ([(axum::http::header::CONTENT_TYPE, "text/plain; version=0.0.4")], state.telemetry().render())
 }
 
-/// Serves `app(state)` on `listener` until SIGINT or SIGTERM, finishing the requests in flight.
+/// Serves `app(state)` on `listener` until SIGINT or SIGTERM (or `stop`), then lets the requests
+/// in flight finish for at most the shutdown grace. Connections are capped, and one that does not
+/// send its headers within the header timeout is closed (hyper's HTTP/1 server does both ends of
+/// that; the body timeout is a tower-http layer of [`app`]).
 pub async fn serve(state: AppState, listener: tokio::net::TcpListener) -> std::io::Result<()> {
-    axum::serve(listener, app(state)).with_graceful_shutdown(shutdown()).await
+    serve_until(state, listener, shutdown()).await
+}
+
+/// [`serve`], stopping when `stop` completes.
+pub async fn serve_until(
+    state: AppState,
+    listener: tokio::net::TcpListener,
+    stop: impl std::future::Future<Output = ()>,
+) -> std::io::Result<()> {
+    use hyper_util::rt::{TokioIo, TokioTimer};
+    let config = state.0.config.clone();
+    let service = hyper_util::service::TowerToHyperService::new(app(state));
+    let slots = Arc::new(tokio::sync::Semaphore::new(config.max_connections.max(1)));
+    let graceful = hyper_util::server::graceful::GracefulShutdown::new();
+    let mut stop = std::pin::pin!(stop);
+    loop {
+        let permit = tokio::select! {
+            p = slots.clone().acquire_owned() => p.map_err(std::io::Error::other)?,
+            _ = &mut stop => break,
+        };
+        let stream = tokio::select! {
+            accepted = listener.accept() => match accepted {
+                Ok((stream, _)) => stream,
+                // A failed accept (out of descriptors, a reset) ends that connection, not the server.
+                Err(e) => {
+                    tracing::warn!("accepting a connection: {e}");
+                    tokio::time::sleep(Duration::from_millis(50)).await;
+                    continue;
+                }
+            },
+            _ = &mut stop => break,
+        };
+        let connection = hyper::server::conn::http1::Builder::new()
+            .timer(TokioTimer::new())
+            .header_read_timeout(config.header_timeout)
+            .serve_connection(TokioIo::new(stream), service.clone());
+        let watched = graceful.watch(connection);
+        tokio::spawn(async move {
+            if let Err(e) = watched.await {
+                tracing::debug!("connection: {e}");
+            }
+            drop(permit);
+        });
+    }
+    tracing::info!("shutting down: finishing the requests in flight");
+    if tokio::time::timeout(config.shutdown_grace, graceful.shutdown()).await.is_err() {
+        tracing::warn!("requests still in flight after {:?}; exiting anyway", config.shutdown_grace);
+    }
+    Ok(())
 }
 
 async fn shutdown() {

@@ -289,8 +289,7 @@ async fn predict_posted(
     headers: HeaderMap,
     body: Result<Bytes, BytesRejection>,
 ) -> ApiResult<Json<Prediction>> {
-    let bytes =
-        body.map_err(|r| ApiError::new(ErrorKind::PayloadTooLarge, format!("the body could not be read: {}", r.body_text())))?;
+    let bytes = body?;
     let json = headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).is_some_and(|v| v.starts_with("application/json"));
     if !json {
         return Err(ApiError::new(ErrorKind::MalformedJson, "expected a body with Content-Type: application/json"));
