@@ -73,14 +73,16 @@ fn the_model_report_holds_every_table() {
     let report = build(&set, "hash", &full, &ablations, vec!["the command".into()]).unwrap();
     assert_eq!(report.table_1.predictors.len(), 3);
     assert_eq!(report.masking.len(), 5);
-    assert_eq!(report.ablations[0].row.name, "vanilla (LED-style)");
+    assert_eq!(report.ablations[0].row.name, "vanilla (LED)");
     let all = &report.ratios_to_ekf[&Group::All];
     assert!(all.min_fde.is_finite() && all.min_fde > 0.0);
     assert!(report.model.parameters > 0 && report.model.weights_bytes > 4 * report.model.parameters as u64);
     assert_eq!(report.data.test_samples, set.of_split(SplitName::Test).count());
     assert_eq!(report.table_1.data.split, SplitName::Test, "published figures come from the test split");
     let text = report_markdown(&report);
-    for part in ["Table I", "Table III", "Table IV", "Table V", "| 100 |", "the command", "minFDE along the rows"] {
+    let parts = ["Table I", "Table III", "Table IV", "Table V", "| 100 |", "the command", "minFDE along the rows"];
+    let new = ["brier-minFDE", "Feasibility of vehicle modes", "minJFDE", "By observed history steps", "| pedestrian | MR |"];
+    for part in parts.into_iter().chain(new) {
         assert!(text.contains(part), "the report lacks {part}:\n{text}");
     }
 

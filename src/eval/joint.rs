@@ -44,6 +44,9 @@ pub struct JointSummary {
     pub truth_overlap_rate: f64,
 }
 
+/// An error between a mode and the truth (ADE or FDE).
+type Error = fn(&[[f32; 2]], &[[f32; 2]]) -> f64;
+
 fn err(a: [f32; 2], b: [f32; 2]) -> f64 {
     ((a[0] - b[0]) as f64).hypot((a[1] - b[1]) as f64)
 }
@@ -70,14 +73,12 @@ impl Joint {
             return;
         }
         let n = agents.len() as f64;
-        let mean = |k: usize, f: &dyn Fn(&[[f32; 2]], &[[f32; 2]]) -> f64| {
-            agents.iter().map(|a| f(&a.modes[k], a.truth)).sum::<f64>() / n
-        };
-        let ade = |m: &[[f32; 2]], t: &[[f32; 2]]| m.iter().zip(t).map(|(p, q)| err(*p, *q)).sum::<f64>() / t.len() as f64;
-        let fde = |m: &[[f32; 2]], t: &[[f32; 2]]| err(m[m.len() - 1], t[t.len() - 1]);
+        let mean = |k: usize, f: Error| agents.iter().map(|a| f(&a.modes[k], a.truth)).sum::<f64>() / n;
+        let ade: Error = |m, t| m.iter().zip(t).map(|(p, q)| err(*p, *q)).sum::<f64>() / t.len() as f64;
+        let fde: Error = |m, t| err(m[m.len() - 1], t[t.len() - 1]);
         self.scenes += 1;
-        self.min_jade += (0..k).map(|k| mean(k, &ade)).fold(f64::INFINITY, f64::min);
-        self.min_jfde += (0..k).map(|k| mean(k, &fde)).fold(f64::INFINITY, f64::min);
+        self.min_jade += (0..k).map(|k| mean(k, ade)).fold(f64::INFINITY, f64::min);
+        self.min_jfde += (0..k).map(|k| mean(k, fde)).fold(f64::INFINITY, f64::min);
         if agents.len() >= 2 {
             self.pairs_scenes += 1;
             self.overlapping += any_pair(agents, |a| &a.modes[0]) as usize;
