@@ -459,6 +459,23 @@ async fn metrics_docs_and_the_page() {
     assert!(s == StatusCode::OK && spec["paths"]["/api/v1/predict"].is_object());
 }
 
+/// The limits the schema states are the ones the code checks.
+#[test]
+fn the_schema_states_the_limits_the_code_checks() {
+    use parkdiffusion::api::{MAX_AGENTS, MAX_POINTS, MAX_POLYLINES};
+    let spec: Value = serde_json::from_str(&parkdiffusion::api::openapi().to_json().unwrap()).unwrap();
+    let schemas = &spec["components"]["schemas"];
+    let scene = &schemas["PostedScene"]["properties"];
+    assert_eq!((scene["agents"]["minItems"].as_u64(), scene["agents"]["maxItems"].as_u64()), (Some(1), Some(MAX_AGENTS as u64)));
+    assert_eq!(scene["polylines"]["maxItems"].as_u64(), Some(MAX_POLYLINES as u64));
+    let points = &schemas["PostedPolyline"]["properties"]["points"];
+    assert_eq!((points["minItems"].as_u64(), points["maxItems"].as_u64()), (Some(2), Some(MAX_POINTS as u64)));
+    assert_eq!(schemas["PredictOptions"]["properties"]["modes"]["minimum"].as_f64(), Some(1.0));
+    let list = &spec["paths"]["/api/v1/datasets/{dataset}/scenes"]["get"]["parameters"];
+    let limit = list.as_array().unwrap().iter().find(|p| p["name"] == "limit").unwrap();
+    assert_eq!(limit["schema"]["maximum"].as_f64(), Some(parkdiffusion::api::datasets::MAX_PAGE as f64));
+}
+
 #[test]
 fn the_committed_openapi_document_matches_the_code() {
     let generated = parkdiffusion::api::openapi().to_pretty_json().unwrap() + "\n";

@@ -15,6 +15,8 @@ use axum::extract::{Path, Query, State};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
+/// The largest page of the scene list (the schema states it too).
+pub const MAX_PAGE: usize = 500;
 pub fn routes() -> OpenApiRouter<AppState> {
     OpenApiRouter::new()
         .routes(routes!(list_datasets))
@@ -93,8 +95,8 @@ async fn list_scenes(
     let (Path(dataset), Query(q)) = (dataset?, query?);
     let d = state.dataset(&dataset)?;
     let limit = q.limit.unwrap_or(50);
-    if !(1..=500).contains(&limit) {
-        return Err(ApiError::invalid(format!("limit: {limit} is not in 1..=500")));
+    if !(1..=MAX_PAGE).contains(&limit) {
+        return Err(ApiError::invalid(format!("limit: {limit} is not in 1..={MAX_PAGE}")));
     }
     let class = q.class.as_deref().map(class_named).transpose()?;
     let recording = match &q.recording {

@@ -84,6 +84,7 @@ pub struct SceneQuery {
     /// First scene to return (default 0).
     pub offset: Option<usize>,
     /// Scenes per page (default 50, at most 500).
+    #[param(minimum = 1, maximum = 500)]
     pub limit: Option<usize>,
     /// Only scenes with at least this many agents (the ego included).
     pub min_agents: Option<usize>,
@@ -180,6 +181,7 @@ pub struct RecordingMap {
 #[schema(example = json!({"modes": 6, "hide_polylines": 0.0, "frame": "world"}))]
 pub struct PredictOptions {
     /// K, 1 to the model's trained K (default: trained K).
+    #[schema(minimum = 1)]
     pub modes: Option<usize>,
     /// Denoising steps, 0 to the model's diffusion steps (default: the trained leapfrog steps).
     pub steps: Option<usize>,
@@ -228,6 +230,8 @@ pub struct PostedPolyline {
     pub kind: PolylineKind,
     #[serde(default)]
     pub closed: bool,
+    /// 2 to 512 points, each within 1 km of the ego's current position.
+    #[schema(min_items = 2, max_items = 512)]
     pub points: Vec<[f64; 2]>,
 }
 
@@ -245,12 +249,16 @@ pub struct PostedPolyline {
     "options": {"modes": 3}
 }))]
 pub struct PostedScene {
+    /// 1 to 64 agents.
+    #[schema(min_items = 1, max_items = 64)]
     pub agents: Vec<PostedAgent>,
     /// Index of the agent whose frame the model works in (default 0); it needs all T_p states.
     pub ego: Option<usize>,
     /// The model to predict with, as `/models` names it (default: the first).
     pub model: Option<String>,
+    /// At most 256 polylines, cutting into at most 8,192 pieces.
     #[serde(default)]
+    #[schema(max_items = 256)]
     pub polylines: Vec<PostedPolyline>,
     #[serde(default)]
     pub options: PredictOptions,

@@ -107,6 +107,7 @@ async fn run(
         (status = 200, description = "K modes per agent", body = Prediction),
         (status = 400, description = "Not JSON", body = ApiError),
         (status = 404, description = "No such dataset or scene", body = ApiError),
+        (status = 408, description = "The body did not arrive in time", body = ApiError),
         (status = 413, description = "Body over the limit", body = ApiError),
         (status = 422, description = "A bad setting (named)", body = ApiError),
         (status = 429, description = "Busy: retry after the Retry-After seconds", body = ApiError),
@@ -278,6 +279,8 @@ fn recording_of(scene: &PostedScene, history: usize, dt: f64, piece_length: f64)
     responses(
         (status = 200, description = "K modes per agent, in the caller's coordinates", body = Prediction),
         (status = 400, description = "Not JSON", body = ApiError),
+        (status = 404, description = "No such model", body = ApiError),
+        (status = 408, description = "The body did not arrive in time", body = ApiError),
         (status = 413, description = "Body over the limit", body = ApiError),
         (status = 422, description = "A bad field or a documented limit passed (named)", body = ApiError),
         (status = 429, description = "Busy: retry after the Retry-After seconds", body = ApiError),
