@@ -333,5 +333,5 @@ fn prepare_posted(state: &AppState, bytes: &[u8]) -> ApiResult<Prepared> {
         samples: Vec::new(),
         split: Split { train: vec![], val: vec![], test: vec![] },
     };
-    Ok((model.clone(), s, set, sample, sample_ids, skipped))
+    Ok((model, s, set, sample, sample_ids, skipped))
 }

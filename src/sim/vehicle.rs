@@ -284,7 +284,8 @@ pub fn turn_around(world: &World, car: usize) -> Option<Vec<Task>> {
                     heading = path.heading(path.length());
                     paths.push(path);
                 }
-                let zone = paths.iter().map(|p| zone_of(p, a.size)).fold(zone_of(&paths[0], a.size), |u, v| {
+                let empty = [[f64::MAX; 2], [f64::MIN; 2]];
+                let zone = paths.iter().map(|p| zone_of(p, a.size)).fold(empty, |u, v| {
                     [[u[0][0].min(v[0][0]), u[0][1].min(v[0][1])], [u[1][0].max(v[1][0]), u[1][1].max(v[1][1])]]
                 });
                 if world.in_junction(&zone) || paths.iter().any(|p| world.parked_in_the_way(car, p, size)) {

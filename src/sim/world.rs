@@ -358,11 +358,15 @@ impl World<'_> {
     /// along it, has been held up for longer than its driver's patience.
     fn out_of_patience(&self, i: usize) -> bool {
         let a = &self.agents[i];
+        // Cheap checks first: this runs for every agent every frame.
+        if a.role != Role::Vehicle || a.held <= a.style.patience {
+            return false;
+        }
         let on_the_way = a.stall.is_some_and(|_| a.tasks.iter().any(|t| matches!(t, Task::Manoeuvre { leaving: false, .. })))
             || a.tasks.iter().any(|t| matches!(t, Task::Replan));
         let in_aisle = crate::lot::AISLE_Y.iter().any(|y| (a.y - y).abs() < 3.0) && a.heading.sin().abs() < 0.15;
         let moving_task = matches!(a.tasks.front(), Some(Task::Follow(..) | Task::Exit(..) | Task::Manoeuvre { .. }));
-        a.role == Role::Vehicle && a.held > a.style.patience && on_the_way && in_aisle && moving_task
+        on_the_way && in_aisle && moving_task
     }
 
     pub(super) fn stand(&mut self, i: usize) {
