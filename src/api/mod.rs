@@ -11,6 +11,7 @@ pub mod error;
 pub mod evaluations;
 pub mod health;
 pub mod models;
+pub mod posted;
 pub mod predict;
 pub mod telemetry;
 pub mod worker;

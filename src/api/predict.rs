@@ -5,11 +5,11 @@
 use super::datasets::{placer, sample_of};
 use super::dto::{AgentModes, Frame, Mode, PostedScene, PredictOptions, Prediction, Skipped};
 use super::error::{ApiError, ApiResult, ErrorKind};
-use super::{AppState, MAX_AGENTS, MAX_EXTENT, MAX_PIECES, MAX_POINTS, MAX_POLYLINES, ServedModel};
+use super::{AppState, ServedModel};
 use crate::model::predictor::ModelPredictor;
 use crate::predict::Predictor;
 use crate::sample::{Sample, SampleSet, Split, scene_sample};
-use crate::scene::{AgentType, Class, Constraint, Map, Polyline, Recording, State as AgentState, Track};
+use crate::scene::Class;
 use axum::Json;
 use axum::body::Bytes;
 use axum::extract::rejection::{BytesRejection, JsonRejection, PathRejection};
@@ -37,7 +37,7 @@ fn settings(model: &ServedModel, o: &PredictOptions, field: &str) -> ApiResult<S
     if !(1..=c.modes).contains(&modes) {
         return Err(ApiError::invalid(format!("{field}.modes: {modes} is not in 1..={}", c.modes)));
     }
-    let steps = o.steps.unwrap_or(c.leapfrog_steps);
+    let steps = o.steps.unwrap_or(c.inference_steps);
     if steps > c.diffusion_steps {
         return Err(ApiError::invalid(format!("{field}.steps: {steps} is over the {} diffusion steps", c.diffusion_steps)));
     }
@@ -128,148 +128,6 @@ async fn predict_scene(
     run(&state, model, d.set.clone(), sample, s, ids, Vec::new()).await
 }
 
-fn default_size(t: AgentType) -> [f64; 2] {
-    match t {
-        AgentType::Car => [4.6, 1.9],
-        AgentType::MediumVehicle => [5.5, 2.1],
-        AgentType::Bus => [12.0, 2.6],
-        AgentType::Pedestrian => [0.5, 0.5],
-        AgentType::Bicycle => [1.8, 0.6],
-        AgentType::Motorcycle | AgentType::Undefined => [2.2, 0.8],
-    }
-}
-
-fn finite(v: f64, field: &str) -> ApiResult<f64> {
-    if v.is_finite() && v.abs() <= 1e7 {
-        Ok(v)
-    } else {
-        Err(ApiError::invalid(format!("{field}: {v} is not a finite coordinate")))
-    }
-}
-
-/// Whether `p` lies within [`MAX_EXTENT`] of `centre`.
-fn within(p: [f64; 2], centre: [f64; 2], field: &str) -> ApiResult<()> {
-    let d = (p[0] - centre[0]).hypot(p[1] - centre[1]);
-    if d <= MAX_EXTENT {
-        Ok(())
-    } else {
-        Err(ApiError::new(ErrorKind::TooLarge, format!("{field}: {d:.0} m from the ego, the limit is {MAX_EXTENT} m")))
-    }
-}
-
-/// The posted scene as a recording of T_p frames `dt` apart, the last at the current time, its
-/// ids, and the ego's index. Every point must lie within [`MAX_EXTENT`] of the ego's current
-/// position, and the map must cut into at most [`MAX_PIECES`] pieces of `piece_length`.
-fn recording_of(scene: &PostedScene, history: usize, dt: f64, piece_length: f64) -> ApiResult<(Recording, Vec<String>, usize)> {
-    let too_large = |m: String| ApiError::new(ErrorKind::TooLarge, m);
-    if scene.agents.is_empty() {
-        return Err(ApiError::invalid("agents: at least one agent is needed"));
-    }
-    let ego = scene.ego.unwrap_or(0);
-    let Some(ego_agent) = scene.agents.get(ego) else {
-        return Err(ApiError::invalid(format!("ego: {ego} is not an agent index (0..{})", scene.agents.len())));
-    };
-    if AgentType::from_name(&ego_agent.agent_type).is_some_and(|t| t.class() == Class::Other) {
-        return Err(ApiError::invalid(format!("ego: agents[{ego}] is of type Undefined, which the model does not predict")));
-    }
-    let centre = ego_agent.history.last().map(|s| [s.x, s.y]).unwrap_or_default();
-    if scene.agents.len() > MAX_AGENTS {
-        return Err(too_large(format!("agents: {} agents, the limit is {MAX_AGENTS}", scene.agents.len())));
-    }
-    if scene.polylines.len() > MAX_POLYLINES {
-        return Err(too_large(format!("polylines: {} polylines, the limit is {MAX_POLYLINES}", scene.polylines.len())));
-    }
-    let mut tracks = Vec::new();
-    for (i, a) in scene.agents.iter().enumerate() {
-        let field = format!("agents[{i}]");
-        let agent_type = AgentType::from_name(&a.agent_type).ok_or_else(|| {
-            let known: Vec<&str> = AgentType::ALL.iter().map(|t| t.name()).collect();
-            ApiError::invalid(format!("{field}.agent_type: `{}` is not one of {}", a.agent_type, known.join(", ")))
-        })?;
-        if a.history.is_empty() || a.history.len() > history {
-            return Err(ApiError::new(
-                if a.history.is_empty() { ErrorKind::InvalidField } else { ErrorKind::TooLarge },
-                format!("{field}.history: {} states, 1 to {history} are taken", a.history.len()),
-            ));
-        }
-        let size = a.size.unwrap_or(default_size(agent_type));
-        for (k, v) in size.iter().enumerate() {
-            if !(v.is_finite() && *v > 0.0 && *v < 100.0) {
-                return Err(ApiError::invalid(format!("{field}.size[{k}]: {v} is not a length in metres")));
-            }
-        }
-        let points = a
-            .history
-            .iter()
-            .enumerate()
-            .map(|(k, s)| {
-                let p = [finite(s.x, &format!("{field}.history[{k}].x"))?, finite(s.y, &format!("{field}.history[{k}].y"))?];
-                within(p, centre, &format!("{field}.history[{k}]"))?;
-                Ok(p)
-            })
-            .collect::<ApiResult<Vec<[f64; 2]>>>()?;
-        let mut states: Vec<AgentState> = Vec::new();
-        for (k, s) in a.history.iter().enumerate() {
-            let (from, to) = if k == 0 { (0, 1.min(points.len() - 1)) } else { (k - 1, k) };
-            let d = [points[to][0] - points[from][0], points[to][1] - points[from][1]];
-            let moving = d[0].hypot(d[1]) > 1e-3;
-            let previous = states.last().map_or(0.0, |p| p.heading);
-            let heading = match s.heading {
-                Some(h) => finite(h, &format!("{field}.history[{k}].heading"))?,
-                None if moving => d[1].atan2(d[0]),
-                None => previous,
-            };
-            let along = (d[0] * heading.cos() + d[1] * heading.sin()) / dt;
-            let speed = match s.speed {
-                Some(v) => finite(v, &format!("{field}.history[{k}].speed"))?,
-                None => along,
-            };
-            states.push(AgentState { x: points[k][0], y: points[k][1], heading, speed, accel: [0.0, 0.0] });
-        }
-        tracks.push(Track { agent_type, size, first_frame: history - states.len(), states });
-    }
-    let mut map = Map::default();
-    let mut pieces = 0usize;
-    for (i, p) in scene.polylines.iter().enumerate() {
-        if p.points.len() < 2 || p.points.len() > MAX_POINTS {
-            return Err(ApiError::new(
-                if p.points.len() < 2 { ErrorKind::InvalidField } else { ErrorKind::TooLarge },
-                format!("polylines[{i}].points: {} points, 2 to {MAX_POINTS} are taken", p.points.len()),
-            ));
-        }
-        let points = p
-            .points
-            .iter()
-            .enumerate()
-            .map(|(k, q)| {
-                let point = [
-                    finite(q[0], &format!("polylines[{i}].points[{k}][0]"))?,
-                    finite(q[1], &format!("polylines[{i}].points[{k}][1]"))?,
-                ];
-                within(point, centre, &format!("polylines[{i}].points[{k}]"))?;
-                Ok(point)
-            })
-            .collect::<ApiResult<Vec<_>>>()?;
-        pieces +=
-            if p.closed { 1 } else { (crate::scene::geometry::polyline_length(&points, false) / piece_length).ceil() as usize };
-        if pieces > MAX_PIECES {
-            return Err(too_large(format!("polylines: the map cuts into more than {MAX_PIECES} pieces of {piece_length} m")));
-        }
-        let constraint = if p.kind == super::dto::PolylineKind::Soft { Constraint::Soft } else { Constraint::Hard };
-        map.polylines.push(Polyline { constraint, closed: p.closed, points });
-    }
-    let ids = scene.agents.iter().enumerate().map(|(i, a)| a.id.clone().unwrap_or_else(|| i.to_string())).collect();
-    let recording = Recording {
-        name: "posted".into(),
-        start_time: String::new(),
-        frame_times: (0..history).map(|k| k as f64 * dt).collect(),
-        tracks,
-        obstacles: Vec::new(),
-        map,
-    };
-    Ok((recording, ids, ego))
-}
-
 /// Predicts every agent of a scene in the caller's coordinates: up to T_p states per agent
 /// (`dt` apart, the last at the current time), optional polylines, optional settings. Agents the
 /// model does not predict (beyond the radius from the ego, or of type Undefined) are listed in
@@ -312,7 +170,7 @@ fn prepare_posted(state: &AppState, bytes: &[u8]) -> ApiResult<Prepared> {
     let model = state.model(scene.model.as_deref())?;
     let s = settings(&model, &scene.options, "options")?;
     let cfg = &model.model.config.sample;
-    let (recording, ids, ego) = recording_of(&scene, cfg.history, cfg.dt, cfg.piece_length)?;
+    let (recording, ids, ego) = super::posted::recording_of(&scene, cfg.history, cfg.dt, cfg.piece_length)?;
     let (map, sample) = scene_sample(&recording, ego, cfg.history - 1, cfg)
         .map_err(|e| ApiError::invalid(format!("{e} (agents[{ego}] has {} states)", scene.agents[ego].history.len())))?;
     let skipped = (0..recording.tracks.len())

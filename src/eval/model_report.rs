@@ -39,6 +39,7 @@ pub struct ModelInfo {
     pub training: TrainConfig,
     pub training_seconds: f64,
     pub history: Vec<EpochLog>,
+    pub inference_steps: usize,
 }
 
 #[derive(Serialize)]
@@ -84,6 +85,9 @@ pub struct ModelReport {
     pub ablations: Vec<AblationRow>,
     /// Table IV: the model with a share of each sample's polylines hidden.
     pub masking: Vec<Row>,
+    /// The model with 1, 2, … denoising steps on the **validation** split, the table that
+    /// chose its `inference_steps` (rows named by the steps).
+    pub steps_on_val: Vec<Row>,
     /// The commands that train the models and write this report again.
     pub reproduce: Vec<String>,
 }
@@ -119,11 +123,19 @@ fn info(t: &Trained) -> Result<ModelInfo> {
         training: c.training.clone(),
         training_seconds: c.progress.seconds,
         history: c.history.clone(),
+        inference_steps: c.model.architecture.inference_steps,
     })
 }
 
 fn scored(set: &SampleSet, p: &dyn Predictor) -> Result<PredictorReport> {
     Ok(predictor_report(&p.name(), &evaluate(set, p, SplitName::Test, None)?))
+}
+
+/// 1 and 2 steps, then every step up to the trained ones doubling.
+fn step_counts(trained: usize) -> Vec<usize> {
+    let mut counts: Vec<usize> = std::iter::successors(Some(1), |s| Some(s * 2)).take_while(|&s| s < trained).collect();
+    counts.push(trained);
+    counts
 }
 
 fn all(r: &PredictorReport) -> Result<&Summary> {
@@ -163,6 +175,13 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
         let p = ModelPredictor { hide: percent / 100.0, ..ModelPredictor::new(&main.model, name) };
         masking.push(Row { name: format!("{percent}"), groups: scored(set, &p)?.groups });
     }
+    let steps_on_val = step_counts(main.model.config.architecture.leapfrog_steps)
+        .into_iter()
+        .map(|steps| {
+            let p = ModelPredictor { steps, ..ModelPredictor::new(&main.model, name) };
+            Ok(Row { name: steps.to_string(), groups: predictor_report(name, &evaluate(set, &p, SplitName::Val, None)?).groups })
+        })
+        .collect::<Result<Vec<_>>>()?;
     let ablations = ablations
         .iter()
         .map(|t| {
@@ -188,6 +207,7 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
         ratios_to_ekf,
         ablations,
         masking,
+        steps_on_val,
         reproduce,
     })
 }
@@ -275,6 +295,16 @@ pub fn report_markdown(r: &ModelReport) -> String {
         out += &format!("| {} |{}\n", row.name, summary_cells(&row.groups));
     }
     out += "\nPolylines are hidden per sample by a hash of the sample and the polyline, the same on every run.\n";
+    out += &format!(
+        "\n## Denoising steps (validation split)\n\nThe table that chose the {} inference steps of every figure above \
+         (trained with {}); it reads the validation split, never test.\n\n| steps {ROW_HEADER}\n|---:|{}\n",
+        r.model.inference_steps,
+        r.model.training.model.leapfrog_steps,
+        "---:|".repeat(9)
+    );
+    for row in &r.steps_on_val {
+        out += &format!("| {} |{}\n", row.name, summary_cells(&row.groups));
+    }
     out += "\n## Reproduce\n\n```sh\n";
     for command in &r.reproduce {
         out += &format!("{command}\n");

@@ -6,7 +6,7 @@
 //! per step (a table cannot tell reversing); sizes are zero. An agent missing from some frames
 //! becomes one track per unbroken run.
 
-use crate::scene::{AgentType, Map, Recording, State, Track};
+use crate::scene::{AgentType, Map, Recording, Track};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -135,24 +135,10 @@ pub fn read_table(file: &Path, opts: &TableOptions) -> Result<(Recording, TableR
     Ok((Recording { name, start_time: String::new(), frame_times, tracks, obstacles: Vec::new(), map: Map::default() }, report))
 }
 
-/// A track from consecutive rows: heading along the motion from the row before (held while
-/// standing), speed the distance from the row before per step — backward differences, so no
-/// state sees the future; the first row takes the step to the second, as DLP's speed sign does.
+/// A track from consecutive rows, headings and speeds from the motion
+/// ([`crate::scene::states_from_positions`]).
 fn track(run: &[Row], first_frame: usize, dt: f64) -> Track {
-    let mut heading = 0.0;
-    let states = (0..run.len())
-        .map(|k| {
-            let (from, to) = match k {
-                0 => (&run[0], run.get(1).unwrap_or(&run[0])),
-                _ => (&run[k - 1], &run[k]),
-            };
-            let (dx, dy) = (to.x - from.x, to.y - from.y);
-            let distance = dx.hypot(dy);
-            if distance > 1e-6 {
-                heading = dy.atan2(dx);
-            }
-            State { x: run[k].x, y: run[k].y, heading, speed: distance / dt, accel: [0.0; 2] }
-        })
-        .collect();
+    let points: Vec<[f64; 2]> = run.iter().map(|r| [r.x, r.y]).collect();
+    let states = crate::scene::states_from_positions(&points, &[], dt);
     Track { agent_type: run[0].agent_type, size: [0.0; 2], first_frame, states }
 }

@@ -79,8 +79,11 @@ pub struct Architecture {
     pub diffusion_steps: usize,
     pub beta_start: f64,
     pub beta_end: f64,
-    /// Leapfrog: the initializer stands in for step τ; τ denoising steps follow.
+    /// Leapfrog: the initializer stands in for step τ; τ denoising steps follow in training.
     pub leapfrog_steps: usize,
+    /// Denoising steps at inference (τ' ≤ τ: the initializer then stands in for step τ'),
+    /// chosen on the validation split once the model is trained.
+    pub inference_steps: usize,
 }
 
 impl Default for Architecture {
@@ -99,7 +102,29 @@ impl Default for Architecture {
             beta_start: 1e-4,
             beta_end: 5e-2,
             leapfrog_steps: 5,
+            inference_steps: 5,
         }
+    }
+}
+
+impl Architecture {
+    /// Refuses what no model can be built or run with, naming the field.
+    pub fn check(&self) -> crate::Result<()> {
+        let fail = |what: String| Err(crate::Error::Invalid(format!("model configuration: {what}")));
+        if self.dim == 0 || self.heads == 0 || self.dim % self.heads != 0 {
+            return fail(format!("dim {} must be a positive multiple of heads {}", self.dim, self.heads));
+        }
+        if self.denoiser_layers < 2 || self.modes == 0 || self.hidden == 0 || self.ode_hidden == 0 {
+            return fail("denoiser_layers must be at least 2, and modes, hidden and ode_hidden positive".into());
+        }
+        let within = |steps: usize| (1..=self.diffusion_steps).contains(&steps);
+        if !within(self.leapfrog_steps) || !within(self.inference_steps) {
+            return fail(format!(
+                "leapfrog_steps {} and inference_steps {} must lie in 1..={} (diffusion_steps)",
+                self.leapfrog_steps, self.inference_steps, self.diffusion_steps
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -257,12 +282,12 @@ impl ParkDiffusion {
     }
 
     /// K trajectories and probabilities for every agent of the batch, with `steps` denoising
-    /// steps (the trained `leapfrog_steps` by default).
+    /// steps (`inference_steps` by default).
     pub fn predict(&self, b: &Batch, steps: Option<usize>) -> Result<Output> {
         let (context, denoiser_context) = self.contexts(b)?;
         let proposal = self.propose(b, &context)?;
         let refined =
-            self.refine(&proposal.candidates, &denoiser_context, steps.unwrap_or(self.config.architecture.leapfrog_steps))?;
+            self.refine(&proposal.candidates, &denoiser_context, steps.unwrap_or(self.config.architecture.inference_steps))?;
         let refined = self.bounded(b, refined)?;
         let (position, _) = self.now(b)?;
         let trajectories = refined.broadcast_add(&position.unsqueeze(2)?.unsqueeze(2)?)?;

@@ -29,36 +29,54 @@ fn visible(sample: &Sample, id: u32, hard: bool, hide: f64) -> bool {
 
 impl<'a> ModelPredictor<'a> {
     pub fn new(model: &'a ParkDiffusion, name: &str) -> ModelPredictor<'a> {
-        let (modes, steps) = (model.config.architecture.modes, model.config.architecture.leapfrog_steps);
+        let (modes, steps) = (model.config.architecture.modes, model.config.architecture.inference_steps);
         ModelPredictor { model, modes, steps, hide: 0.0, name: name.to_string() }
     }
 
-    fn run(&self, set: &SampleSet, sample: &Sample) -> candle_core::Result<Vec<AgentPrediction>> {
+    /// Predictions for several samples of `set` in one batch of the model (the batched
+    /// throughput is far above one sample at a time); per sample, one per agent.
+    pub fn predict_many(&self, set: &SampleSet, samples: &[&Sample]) -> crate::Result<Vec<Vec<AgentPrediction>>> {
+        self.run(set, samples).map_err(|e| crate::Error::Invalid(format!("model {}: {e}", self.name)))
+    }
+
+    fn run(&self, set: &SampleSet, samples: &[&Sample]) -> candle_core::Result<Vec<Vec<AgentPrediction>>> {
         let cfg = &self.model.config.sample;
-        let mut seen = sample.clone();
-        if self.hide > 0.0 {
-            seen.soft.retain(|&id| visible(sample, id, false, self.hide));
-            seen.hard.retain(|&id| visible(sample, id, true, self.hide));
+        if samples.is_empty() {
+            return Ok(Vec::new());
         }
-        let batch = Batch::new(set, &[&seen], cfg.max_soft, cfg.max_hard, &Device::Cpu)?;
+        let seen: Vec<Sample> = samples
+            .iter()
+            .map(|&sample| {
+                let mut seen = sample.clone();
+                if self.hide > 0.0 {
+                    seen.soft.retain(|&id| visible(sample, id, false, self.hide));
+                    seen.hard.retain(|&id| visible(sample, id, true, self.hide));
+                }
+                seen
+            })
+            .collect();
+        let batch = Batch::new(set, &seen.iter().collect::<Vec<_>>(), cfg.max_soft, cfg.max_hard, &Device::Cpu)?;
         let out = self.model.predict(&batch, Some(self.steps))?;
-        let trajectories: Vec<Vec<Vec<f32>>> = out.trajectories.squeeze(0)?.flatten_from(2)?.to_vec3()?;
-        let probabilities: Vec<Vec<f32>> = out.probabilities.squeeze(0)?.to_vec2()?;
-        Ok(sample
-            .agents
+        let (b, a, k) = out.probabilities.dims3()?;
+        let trajectories: Vec<Vec<Vec<f32>>> = out.trajectories.reshape((b * a, k, cfg.future * 2))?.to_vec3()?;
+        let probabilities: Vec<Vec<f32>> = out.probabilities.reshape((b * a, k))?.to_vec2()?;
+        Ok(samples
             .iter()
             .enumerate()
-            .map(|(i, _)| {
-                let mut order: Vec<usize> = (0..probabilities[i].len()).collect();
-                order.sort_by(|&a, &b| probabilities[i][b].total_cmp(&probabilities[i][a]));
-                order.truncate(self.modes.max(1));
-                let total: f32 = order.iter().map(|&k| probabilities[i][k]).sum();
-                AgentPrediction {
-                    modes: order.iter().map(|&k| trajectories[i][k].chunks(2).map(|p| [p[0], p[1]]).collect()).collect(),
-                    probabilities: order.iter().map(|&k| probabilities[i][k] / total.max(1e-12)).collect(),
-                }
-            })
+            .map(|(n, sample)| (0..sample.agents.len()).map(|i| self.ranked(&trajectories[n * a + i], &probabilities[n * a + i])).collect())
             .collect())
+    }
+
+    /// The K most probable modes of one agent, most probable first, probabilities renormalised.
+    fn ranked(&self, trajectories: &[Vec<f32>], probabilities: &[f32]) -> AgentPrediction {
+        let mut order: Vec<usize> = (0..probabilities.len()).collect();
+        order.sort_by(|&a, &b| probabilities[b].total_cmp(&probabilities[a]));
+        order.truncate(self.modes.max(1));
+        let total: f32 = order.iter().map(|&k| probabilities[k]).sum();
+        AgentPrediction {
+            modes: order.iter().map(|&k| trajectories[k].chunks(2).map(|p| [p[0], p[1]]).collect()).collect(),
+            probabilities: order.iter().map(|&k| probabilities[k] / total.max(1e-12)).collect(),
+        }
     }
 }
 
@@ -68,6 +86,6 @@ impl Predictor for ModelPredictor<'_> {
     }
 
     fn predict(&self, set: &SampleSet, sample: &Sample) -> crate::Result<Vec<AgentPrediction>> {
-        self.run(set, sample).map_err(|e| crate::Error::Invalid(format!("model {}: {e}", self.name)))
+        Ok(self.predict_many(set, &[sample])?.pop().unwrap_or_default())
     }
 }

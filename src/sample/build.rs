@@ -81,15 +81,20 @@ pub fn build_recording(rec: &Recording, index: u32, cfg: &SampleConfig) -> Resul
 /// entry for scenes that clients post. The ego must be there over the whole history.
 pub fn scene_sample(rec: &Recording, ego: usize, t0: usize, cfg: &SampleConfig) -> Result<(RecordingMap, Sample)> {
     cfg.validate()?;
+    let map = RecordingMap { name: rec.name.clone(), pieces: pieces(&rec.map, cfg.piece_length, cfg.polyline_points) };
+    let sample = scene_sample_with(rec, &map, ego, t0, cfg)?;
+    Ok((map, sample))
+}
+
+/// [`scene_sample`] with the recording's map pieces cut beforehand (a stream cuts them once).
+pub fn scene_sample_with(rec: &Recording, map: &RecordingMap, ego: usize, t0: usize, cfg: &SampleConfig) -> Result<Sample> {
     let step = frame_step(rec, cfg.dt)?;
     let track = rec.tracks.get(ego).ok_or_else(|| Error::Invalid(format!("ego: no agent {ego}")))?;
     let past = (cfg.history - 1) * step;
     if t0 < past || (0..=past).any(|k| track.state_at(t0 - k).is_none()) {
         return Err(Error::Invalid(format!("ego: the ego needs all {} history steps", cfg.history)));
     }
-    let map = RecordingMap { name: rec.name.clone(), pieces: pieces(&rec.map, cfg.piece_length, cfg.polyline_points) };
-    let sample = sample_at(rec, &map, 0, ego, t0, step, cfg, &mut BuildStats::default());
-    Ok((map, sample))
+    Ok(sample_at(rec, map, 0, ego, t0, step, cfg, &mut BuildStats::default()))
 }
 
 #[allow(clippy::too_many_arguments)]

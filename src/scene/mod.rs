@@ -4,6 +4,9 @@
 //! the crate, so every reader, the simulator and the sample builder share one vocabulary.
 
 pub mod geometry;
+mod motion;
+
+pub use motion::{MIN_STEP, states_from_positions};
 
 use geometry::Point;
 use serde::{Deserialize, Serialize};

@@ -149,6 +149,7 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
     if train.is_empty() {
         return Err(Error::Invalid("the training split holds no samples".into()));
     }
+    cfg.model.check()?;
     let mut varmap = VarMap::new();
     let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
     let model = ParkDiffusion::new(cfg.model(set), vb).map_err(candle)?;
@@ -328,7 +329,8 @@ fn validate(model: &ParkDiffusion, set: &SampleSet, cfg: &TrainConfig, log: &mut
     }
     let subset =
         SampleSet { config: set.config.clone(), recordings: set.recordings.clone(), split: set.split.clone(), samples: val };
-    let predictor = ModelPredictor::new(model, "model");
+    // With the steps it trains with: the inference steps are chosen after training.
+    let predictor = ModelPredictor { steps: model.config.architecture.leapfrog_steps, ..ModelPredictor::new(model, "model") };
     let e = evaluate(&subset, &predictor, SplitName::Val, None)?;
     if let Some(s) = e.groups.get(&Group::All).and_then(|a| a.summary()) {
         (log.val_min_ade, log.val_min_fde, log.val_miss_rate) = (Some(s.min_ade), Some(s.min_fde), Some(s.miss_rate));
