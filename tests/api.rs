@@ -8,41 +8,13 @@ use axum::http::{Request, StatusCode, header};
 use http_body_util::BodyExt;
 use parkdiffusion::api::error::ErrorKind;
 use parkdiffusion::api::worker::Worker;
-use parkdiffusion::api::{AppState, Dataset, Loaded, ServedModel, ServerConfig, app};
-use parkdiffusion::sample::{SampleConfig, Split, build_set};
-use parkdiffusion::sim::{SimConfig, simulate_recording};
-use parkdiffusion::train::checkpoint::{load_model, parameter_count};
-use parkdiffusion::train::train;
+use parkdiffusion::api::{AppState, Dataset, Loaded, ServerConfig, app};
 use serde_json::{Value, json};
-use std::sync::{Arc, OnceLock};
+use std::sync::Arc;
 use std::time::Duration;
 use tower::ServiceExt;
 
-/// One tiny trained model and dataset for all tests (trained once).
-fn loaded() -> &'static (Arc<ServedModel>, Arc<Dataset>) {
-    static ONCE: OnceLock<(Arc<ServedModel>, Arc<Dataset>)> = OnceLock::new();
-    ONCE.get_or_init(|| {
-        let cfg = SimConfig { recordings: 2, minutes: 0.5, warmup_s: 90.0, ..SimConfig::default() };
-        let recs: Vec<_> = (0..2).map(|i| simulate_recording(&cfg, i).0).collect();
-        let names: Vec<String> = recs.iter().map(|r| r.name.clone()).collect();
-        let set = build_set(&recs, &SampleConfig::default(), Split::by_tenths(&names)).unwrap().0;
-        let dir = std::env::temp_dir().join(format!("pd-api-{}", std::process::id()));
-        train(&set, "hash", &common::tiny_training(), &dir, false).unwrap();
-        let (model, checkpoint) = load_model(&dir).unwrap();
-        let parameters = parameter_count(&dir).unwrap();
-        let served = ServedModel { name: "tiny".into(), model, checkpoint, parameters, report: Some(json!({"table_1": {}})) };
-        (
-            Arc::new(served),
-            Arc::new(Dataset {
-                name: "sim".into(),
-                format: "dlp".into(),
-                model: "tiny".into(),
-                set: Arc::new(set),
-                hash: "hash".into(),
-            }),
-        )
-    })
-}
+use common::served::{loaded, model_dir};
 
 fn ready_state(config: ServerConfig) -> AppState {
     let state = AppState::new(config);
@@ -504,15 +476,14 @@ fn the_committed_openapi_document_matches_the_code() {
 #[tokio::test]
 async fn several_models_and_datasets_are_served_side_by_side() {
     let (m, d) = loaded();
-    let dir = std::env::temp_dir().join(format!("pd-api-{}", std::process::id()));
-    let (model, checkpoint) = load_model(&dir).unwrap();
-    let other = Arc::new(ServedModel { name: "other".into(), model, checkpoint, parameters: m.parameters, report: None });
+    let other = Arc::new(parkdiffusion::api::catalog::served_model("other".into(), &model_dir().join("model")).unwrap());
     let second = Arc::new(Dataset {
         name: "sim2".into(),
         model: "other".into(),
         format: "ind".into(),
         set: d.set.clone(),
         hash: "h2".into(),
+        source: d.source.clone(),
     });
     let state = AppState::new(ServerConfig::default());
     state.set_loaded(Loaded { models: vec![m.clone(), other], datasets: vec![d.clone(), second] });

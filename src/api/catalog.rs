@@ -42,7 +42,10 @@ pub fn served_model(name: String, dir: &Path) -> Result<ServedModel> {
     let (model, checkpoint) = load_model(dir)?;
     let report_path = dir.join("report.json");
     let report = report_path.exists().then(|| crate::error::read_json(&report_path)).transpose()?;
-    Ok(ServedModel { name, parameters: parameter_count(dir)?, model, checkpoint, report })
+    let weights = dir.join(crate::train::checkpoint::WEIGHTS);
+    let bytes = crate::error::read_file(&weights)?;
+    let checkpoint_hash = sha1_smol::Sha1::from(&bytes).digest().to_string()[..16].to_string();
+    Ok(ServedModel { name, parameters: parameter_count(dir)?, model, checkpoint, checkpoint_hash, report })
 }
 
 /// The models (loaded) and datasets (not yet) to serve: from the catalogue file when given, else
@@ -89,5 +92,5 @@ pub fn load_dataset(entry: DatasetEntry, models: &[Arc<ServedModel>], split: Spl
         .ok_or_else(|| Error::Invalid(format!("dataset `{}` names model `{}`, which is not served", entry.name, entry.model)))?;
     let (set, hash) = load_samples(&entry.source, &model.checkpoint.model.sample, split)?;
     let format = entry.source.format.name().to_string();
-    Ok(Dataset { name: entry.name, format, model: entry.model, set: Arc::new(set), hash })
+    Ok(Dataset { name: entry.name, format, model: entry.model, set: Arc::new(set), hash, source: entry.source })
 }

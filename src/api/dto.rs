@@ -288,11 +288,13 @@ pub struct Skipped {
 }
 
 #[derive(Serialize, ToSchema)]
-#[schema(example = json!({"model": "parkdiffusion-sim", "frame_of_reference": "world", "dt": 0.4, "inference_ms": 3.9,
+#[schema(example = json!({"model": "parkdiffusion-sim", "checkpoint": "3f2a9c0d11b2e4f5", "frame_of_reference": "world", "dt": 0.4, "inference_ms": 3.9,
     "agents": [{"id": "ego", "agent_type": "Car", "modes": [{"probability": 0.61, "points": [[10.0, 0.0], [11.0, 0.0]]}]}],
     "skipped": []}))]
 pub struct Prediction {
     pub model: String,
+    /// The served checkpoint's content hash (the SHA-1 of its weights, 16 hex digits).
+    pub checkpoint: String,
     pub frame_of_reference: Frame,
     pub dt: f64,
     pub agents: Vec<AgentModes>,

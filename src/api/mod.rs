@@ -13,6 +13,7 @@ pub mod health;
 pub mod models;
 pub mod posted;
 pub mod predict;
+pub mod stream;
 pub mod telemetry;
 pub mod worker;
 
@@ -67,6 +68,9 @@ pub struct ServerConfig {
     pub max_connections: usize,
     /// After SIGINT / SIGTERM, requests in flight get this long before the server exits anyway.
     pub shutdown_grace: Duration,
+    /// Stream sessions open at once, and how long one may stay silent before it is closed.
+    pub max_streams: usize,
+    pub stream_idle: Duration,
 }
 
 impl Default for ServerConfig {
@@ -82,6 +86,8 @@ impl Default for ServerConfig {
             body_timeout: Duration::from_secs(30),
             max_connections: 1024,
             shutdown_grace: Duration::from_secs(10),
+            max_streams: 16,
+            stream_idle: Duration::from_secs(30),
         }
     }
 }
@@ -92,6 +98,8 @@ pub struct ServedModel {
     pub model: ParkDiffusion,
     pub checkpoint: Checkpoint,
     pub parameters: usize,
+    /// The first 16 hex digits of the SHA-1 of its weights file.
+    pub checkpoint_hash: String,
     /// The directory's `report.json`, if it has one.
     pub report: Option<serde_json::Value>,
 }
@@ -105,6 +113,8 @@ pub struct Dataset {
     pub model: String,
     pub set: Arc<SampleSet>,
     pub hash: String,
+    /// Where its recordings are read from (stream replays read them).
+    pub source: crate::data::Source,
 }
 
 /// What a ready server holds: the models (the first is the default) and the datasets.
@@ -119,6 +129,7 @@ struct Inner {
     worker: worker::Worker,
     telemetry: telemetry::Telemetry,
     jobs: evaluations::Jobs,
+    streams: stream::Streams,
 }
 
 #[derive(Clone)]
@@ -134,6 +145,7 @@ impl AppState {
             worker,
             telemetry: Default::default(),
             jobs: Default::default(),
+            streams: Default::default(),
         }))
     }
 
@@ -178,6 +190,14 @@ impl AppState {
     fn jobs(&self) -> &evaluations::Jobs {
         &self.0.jobs
     }
+
+    pub fn streams(&self) -> &stream::Streams {
+        &self.0.streams
+    }
+
+    pub fn config(&self) -> &ServerConfig {
+        &self.0.config
+    }
 }
 
 #[derive(OpenApi)]
@@ -190,7 +210,7 @@ payload_too_large 413, incomplete_body 408, not_found 404, not_ready 503, busy 4
 Limits of a posted scene: 64 agents, T_p states per agent, 256 polylines of at most 512 points; request bodies \
 up to 1 MiB by default (`serve --body-limit`). Coordinates are metres, angles radians, times seconds."
     ),
-    components(schemas(error::ApiError, error::ErrorKind)),
+    components(schemas(error::ApiError, error::ErrorKind, stream::messages::ClientMessage, stream::messages::ServerMessage)),
     tags((name = "health"), (name = "models"), (name = "datasets"), (name = "predict"), (name = "evaluations"))
 )]
 struct ApiDoc;
@@ -205,6 +225,7 @@ fn api() -> (Router<AppState>, utoipa::openapi::OpenApi) {
                 .merge(models::routes())
                 .merge(datasets::routes())
                 .merge(predict::routes())
+                .merge(stream::routes())
                 .merge(evaluations::routes()),
         )
         .split_for_parts()
@@ -259,7 +280,10 @@ pub async fn serve_until(
     let config = state.0.config.clone();
     let service = hyper_util::service::TowerToHyperService::new(app(state));
     let slots = Arc::new(tokio::sync::Semaphore::new(config.max_connections.max(1)));
-    let graceful = hyper_util::server::graceful::GracefulShutdown::new();
+    // hyper-util's graceful watcher does not take connections that may be upgraded (the stream's
+    // WebSockets), so each connection watches the stop signal itself; the slots tell when all
+    // have finished.
+    let (stopping, stop_signal) = tokio::sync::watch::channel(false);
     let mut stop = std::pin::pin!(stop);
     loop {
         let permit = tokio::select! {
@@ -281,17 +305,28 @@ pub async fn serve_until(
         let connection = hyper::server::conn::http1::Builder::new()
             .timer(TokioTimer::new())
             .header_read_timeout(config.header_timeout)
-            .serve_connection(TokioIo::new(stream), service.clone());
-        let watched = graceful.watch(connection);
+            .serve_connection(TokioIo::new(stream), service.clone())
+            .with_upgrades();
+        let mut stop_signal = stop_signal.clone();
         tokio::spawn(async move {
-            if let Err(e) = watched.await {
+            let mut connection = std::pin::pin!(connection);
+            let finished = tokio::select! {
+                finished = connection.as_mut() => finished,
+                _ = async { stop_signal.wait_for(|stopping| *stopping).await.is_ok() } => {
+                    connection.as_mut().graceful_shutdown();
+                    connection.await
+                }
+            };
+            if let Err(e) = finished {
                 tracing::debug!("connection: {e}");
             }
             drop(permit);
         });
     }
     tracing::info!("shutting down: finishing the requests in flight");
-    if tokio::time::timeout(config.shutdown_grace, graceful.shutdown()).await.is_err() {
+    let _ = stopping.send(true);
+    let all = u32::try_from(config.max_connections.max(1)).unwrap_or(u32::MAX);
+    if tokio::time::timeout(config.shutdown_grace, slots.acquire_many(all)).await.is_err() {
         tracing::warn!("requests still in flight after {:?}; exiting anyway", config.shutdown_grace);
     }
     Ok(())

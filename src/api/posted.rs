@@ -62,6 +62,9 @@ pub fn recording_of(scene: &PostedScene, history: usize, dt: f64, piece_length: 
         return Err(ApiError::invalid(format!("ego: agents[{ego}] is of type Undefined, which the model does not predict")));
     }
     let centre = ego_agent.history.last().map(|s| [s.x, s.y]).unwrap_or_default();
+    if scene.agents.len() > MAX_AGENTS {
+        return Err(too_large(format!("agents: {} agents, the limit is {MAX_AGENTS}", scene.agents.len())));
+    }
     let tracks = tracks_of(&scene.agents, centre, history, dt)?;
     let map = map_of(&scene.polylines, centre, piece_length)?;
     let ids = scene.agents.iter().enumerate().map(|(i, a)| a.id.clone().unwrap_or_else(|| i.to_string())).collect();
@@ -83,9 +86,6 @@ pub fn recording(tracks: Vec<Track>, map: Map, history: usize, dt: f64) -> Recor
 /// The agents' tracks, each ending at the last of `history` frames; every point within
 /// [`MAX_EXTENT`] of `centre`.
 pub fn tracks_of(agents: &[PostedAgent], centre: [f64; 2], history: usize, dt: f64) -> ApiResult<Vec<Track>> {
-    if agents.len() > MAX_AGENTS {
-        return Err(too_large(format!("agents: {} agents, the limit is {MAX_AGENTS}", agents.len())));
-    }
     agents.iter().enumerate().map(|(i, a)| track_of(a, &format!("agents[{i}]"), centre, history, dt)).collect()
 }
 

@@ -9,7 +9,9 @@ use super::{AppState, ServedModel};
 use crate::model::predictor::ModelPredictor;
 use crate::predict::Predictor;
 use crate::sample::{Sample, SampleSet, Split, scene_sample};
-use crate::scene::Class;
+use crate::predict::AgentPrediction;
+use crate::sample::EgoFrame;
+use crate::scene::{AgentType, Class};
 use axum::Json;
 use axum::body::Bytes;
 use axum::extract::rejection::{BytesRejection, JsonRejection, PathRejection};
@@ -24,14 +26,14 @@ pub fn routes() -> OpenApiRouter<AppState> {
 }
 
 /// The checked options: K, denoising steps, the hidden share, the frame.
-struct Settings {
-    modes: usize,
-    steps: usize,
-    hide: f64,
-    frame: Frame,
+pub(crate) struct Settings {
+    pub modes: usize,
+    pub steps: usize,
+    pub hide: f64,
+    pub frame: Frame,
 }
 
-fn settings(model: &ServedModel, o: &PredictOptions, field: &str) -> ApiResult<Settings> {
+pub(crate) fn settings(model: &ServedModel, o: &PredictOptions, field: &str) -> ApiResult<Settings> {
     let c = &model.model.config.architecture;
     let modes = o.modes.unwrap_or(c.modes);
     if !(1..=c.modes).contains(&modes) {
@@ -70,33 +72,33 @@ async fn run(
         .await?;
     state.telemetry().inference(agents, timed.queue_s, timed.compute_s);
     let (predictions, sample) = timed.value.map_err(ApiError::internal)?;
-    let place = placer(sample.ego, frame);
     let agents = predictions
-        .into_iter()
+        .iter()
         .zip(&sample.agents)
         .zip(ids)
-        .map(|((p, a), id)| AgentModes {
-            id,
-            agent_type: a.agent_type.name().into(),
-            modes: p
-                .modes
-                .iter()
-                .zip(&p.probabilities)
-                .map(|(m, &probability)| Mode {
-                    probability,
-                    points: m.iter().map(|q| place([q[0] as f64, q[1] as f64])).collect(),
-                })
-                .collect(),
-        })
+        .map(|((p, a), id)| agent_modes(id, a.agent_type, p, sample.ego, frame))
         .collect();
     Ok(Json(Prediction {
         model: model.name.clone(),
+        checkpoint: model.checkpoint_hash.clone(),
         frame_of_reference: frame,
         dt: model.model.config.sample.dt,
         agents,
         skipped,
         inference_ms: timed.compute_s * 1e3,
     }))
+}
+
+/// One agent's modes, placed in `frame` (the sample's ego frame is `ego`).
+pub(crate) fn agent_modes(id: String, agent_type: AgentType, p: &AgentPrediction, ego: EgoFrame, frame: Frame) -> AgentModes {
+    let place = placer(ego, frame);
+    let modes = p
+        .modes
+        .iter()
+        .zip(&p.probabilities)
+        .map(|(m, &probability)| Mode { probability, points: m.iter().map(|q| place([q[0] as f64, q[1] as f64])).collect() })
+        .collect();
+    AgentModes { id, agent_type: agent_type.name().into(), modes }
 }
 
 /// Predicts every agent of a stored scene (ids are track indices).

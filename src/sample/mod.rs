@@ -17,7 +17,7 @@ pub use cache::{content_hash_of, read_cache, read_cache_split, write_cache};
 pub use features::{FEATURES, agent_features};
 pub use frame::EgoFrame;
 pub use padded::Padded;
-pub use polylines::Piece;
+pub use polylines::{Piece, pieces};
 pub use split::{Split, SplitName, content_hash};
 
 use crate::scene::{AgentType, Constraint};

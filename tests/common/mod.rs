@@ -5,6 +5,7 @@
 #![allow(dead_code)]
 
 pub mod ind;
+pub mod served;
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
