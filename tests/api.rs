@@ -3,41 +3,15 @@
 
 mod common;
 
-use axum::body::Body;
-use axum::http::{Request, StatusCode, header};
-use http_body_util::BodyExt;
+use axum::http::{StatusCode, header};
 use parkdiffusion::api::error::ErrorKind;
 use parkdiffusion::api::worker::Worker;
-use parkdiffusion::api::{AppState, Dataset, Loaded, ServerConfig, app};
+use parkdiffusion::api::{AppState, Dataset, Loaded, ServerConfig};
 use serde_json::{Value, json};
 use std::sync::Arc;
 use std::time::Duration;
-use tower::ServiceExt;
 
-use common::served::{loaded, model_dir};
-
-fn ready_state(config: ServerConfig) -> AppState {
-    let state = AppState::new(config);
-    let (m, d) = loaded();
-    state.set_loaded(Loaded { models: vec![m.clone()], datasets: vec![d.clone()] });
-    state
-}
-
-async fn call(state: &AppState, method: &str, uri: &str, body: Option<&str>) -> (StatusCode, axum::http::HeaderMap, Vec<u8>) {
-    let mut req = Request::builder().method(method).uri(uri);
-    if body.is_some() {
-        req = req.header(header::CONTENT_TYPE, "application/json");
-    }
-    let req = req.body(body.map_or(Body::empty(), |b| Body::from(b.to_string()))).unwrap();
-    let res = app(state.clone()).oneshot(req).await.unwrap();
-    let (status, headers) = (res.status(), res.headers().clone());
-    (status, headers, res.into_body().collect().await.unwrap().to_bytes().to_vec())
-}
-
-async fn json_of(state: &AppState, method: &str, uri: &str, body: Option<&str>) -> (StatusCode, Value) {
-    let (s, _, b) = call(state, method, uri, body).await;
-    (s, serde_json::from_slice(&b).unwrap_or_else(|_| panic!("{uri}: not JSON: {}", String::from_utf8_lossy(&b))))
-}
+use common::served::{call, json_of, loaded, model_dir, ready_state};
 
 /// An error answer: its status and kind, and a message naming `needle`.
 async fn expect_error(

@@ -134,7 +134,11 @@ async fn a_refused_message_leaves_the_session_open() {
     let mut ws = connect(&url).await;
     ws.send(Message::Text("{not json".into())).await.unwrap();
     assert_eq!(next(&mut ws).await["error"]["kind"], "malformed_json");
-    send(&mut ws, json!({"type": "frame", "id": 1, "time": 0.0, "agents": [{"id": "a", "agent_type": "Tank", "x": 0.0, "y": 0.0}]})).await;
+    send(
+        &mut ws,
+        json!({"type": "frame", "id": 1, "time": 0.0, "agents": [{"id": "a", "agent_type": "Tank", "x": 0.0, "y": 0.0}]}),
+    )
+    .await;
     let e = next(&mut ws).await;
     assert_eq!((e["frame"].as_u64(), e["error"]["kind"].as_str()), (Some(1), Some("invalid_field")), "{e}");
     assert!(e["error"]["message"].as_str().unwrap().contains("agents[0].agent_type"));
@@ -144,7 +148,11 @@ async fn a_refused_message_leaves_the_session_open() {
     send(&mut ws, frame(3, 1.0)).await;
     let e = next(&mut ws).await;
     assert_eq!((e["frame"].as_u64(), e["error"]["kind"].as_str()), (Some(3), Some("invalid_field")), "{e}");
-    send(&mut ws, json!({"type": "frame", "id": 4, "time": 1.1, "agents": [{"id": "distant", "agent_type": "Car", "x": 5000.0, "y": 0.0}]})).await;
+    send(
+        &mut ws,
+        json!({"type": "frame", "id": 4, "time": 1.1, "agents": [{"id": "distant", "agent_type": "Car", "x": 5000.0, "y": 0.0}]}),
+    )
+    .await;
     assert_eq!(next(&mut ws).await["error"]["kind"], "too_large");
     send(&mut ws, frame(5, 1.2)).await;
     assert_eq!(next(&mut ws).await["type"], "prediction");
@@ -188,7 +196,11 @@ async fn a_replay_streams_a_recording_with_predictions_and_ends() {
     let mut ws = connect(&url).await;
     send(&mut ws, json!({"type": "replay", "dataset": "sim", "recording": "DJI_0404"})).await;
     assert_eq!(next(&mut ws).await["error"]["kind"], "not_found");
-    send(&mut ws, json!({"type": "replay", "dataset": "sim", "recording": "DJI_0001", "start": 2.0, "seconds": 6.0, "speed": 10.0})).await;
+    send(
+        &mut ws,
+        json!({"type": "replay", "dataset": "sim", "recording": "DJI_0001", "start": 2.0, "seconds": 6.0, "speed": 10.0}),
+    )
+    .await;
     let (mut predictions, mut with_modes) = (0u64, 0);
     let end = loop {
         let m = next(&mut ws).await;

@@ -4,6 +4,7 @@
 //! error shape and its status table, [`worker`] the bounded model compute and [`telemetry`] the
 //! Prometheus metrics. The API reaches the model only through the predictor and the worker.
 
+pub mod batch;
 pub mod catalog;
 pub mod datasets;
 pub mod dto;
@@ -225,6 +226,7 @@ fn api() -> (Router<AppState>, utoipa::openapi::OpenApi) {
                 .merge(models::routes())
                 .merge(datasets::routes())
                 .merge(predict::routes())
+                .merge(batch::routes())
                 .merge(stream::routes())
                 .merge(evaluations::routes()),
         )

@@ -50,7 +50,12 @@ pub fn agent_type(name: &str, field: &str) -> ApiResult<AgentType> {
 }
 
 /// The posted scene as a recording, with its ids and the ego's index.
-pub fn recording_of(scene: &PostedScene, history: usize, dt: f64, piece_length: f64) -> ApiResult<(Recording, Vec<String>, usize)> {
+pub fn recording_of(
+    scene: &PostedScene,
+    history: usize,
+    dt: f64,
+    piece_length: f64,
+) -> ApiResult<(Recording, Vec<String>, usize)> {
     if scene.agents.is_empty() {
         return Err(ApiError::invalid("agents: at least one agent is needed"));
     }

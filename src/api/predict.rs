@@ -7,10 +7,8 @@ use super::dto::{AgentModes, Frame, Mode, PostedScene, PredictOptions, Predictio
 use super::error::{ApiError, ApiResult, ErrorKind};
 use super::{AppState, ServedModel};
 use crate::model::predictor::ModelPredictor;
-use crate::predict::Predictor;
-use crate::sample::{Sample, SampleSet, Split, scene_sample};
-use crate::predict::AgentPrediction;
-use crate::sample::EgoFrame;
+use crate::predict::{AgentPrediction, Predictor};
+use crate::sample::{EgoFrame, RecordingMap, Sample, SampleConfig, SampleSet, Split, scene_sample};
 use crate::scene::{AgentType, Class};
 use axum::Json;
 use axum::body::Bytes;
@@ -72,21 +70,34 @@ async fn run(
         .await?;
     state.telemetry().inference(agents, timed.queue_s, timed.compute_s);
     let (predictions, sample) = timed.value.map_err(ApiError::internal)?;
+    Ok(Json(answer(&model, &sample, &predictions, ids, skipped, frame, timed.compute_s)))
+}
+
+/// The response for `sample`'s `predictions` (its agents named by `ids`).
+pub(crate) fn answer(
+    model: &ServedModel,
+    sample: &Sample,
+    predictions: &[AgentPrediction],
+    ids: Vec<String>,
+    skipped: Vec<Skipped>,
+    frame: Frame,
+    compute_s: f64,
+) -> Prediction {
     let agents = predictions
         .iter()
         .zip(&sample.agents)
         .zip(ids)
         .map(|((p, a), id)| agent_modes(id, a.agent_type, p, sample.ego, frame))
         .collect();
-    Ok(Json(Prediction {
+    Prediction {
         model: model.name.clone(),
         checkpoint: model.checkpoint_hash.clone(),
         frame_of_reference: frame,
         dt: model.model.config.sample.dt,
         agents,
         skipped,
-        inference_ms: timed.compute_s * 1e3,
-    }))
+        inference_ms: compute_s * 1e3,
+    }
 }
 
 /// One agent's modes, placed in `frame` (the sample's ego frame is `ego`).
@@ -152,25 +163,49 @@ async fn predict_posted(
     headers: HeaderMap,
     body: Result<Bytes, BytesRejection>,
 ) -> ApiResult<Json<Prediction>> {
+    let bytes = json_body(&headers, body)?;
+    let worker_state = state.clone();
+    // Decoding, checking and cutting the map run off the async threads, inside the timeout.
+    let p = state.worker().prepare(move || prepare_scene(&worker_state, super::dto::decode(&bytes)?)).await??;
+    let set = Arc::new(map_set(&p.model.model.config.sample, vec![p.map]));
+    run(&state, p.model, set, p.sample, p.settings, p.ids, p.skipped).await
+}
+
+/// The body of a request that must be JSON.
+pub(crate) fn json_body(headers: &HeaderMap, body: Result<Bytes, BytesRejection>) -> ApiResult<Bytes> {
     let bytes = body?;
     let json = headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).is_some_and(|v| v.starts_with("application/json"));
     if !json {
         return Err(ApiError::new(ErrorKind::MalformedJson, "expected a body with Content-Type: application/json"));
     }
-    let worker_state = state.clone();
-    // Decoding, checking and cutting the map run off the async threads, inside the timeout.
-    let (model, s, set, sample, sample_ids, skipped) =
-        state.worker().prepare(move || prepare_posted(&worker_state, &bytes)).await??;
-    run(&state, model, Arc::new(set), sample, s, sample_ids, skipped).await
+    Ok(bytes)
 }
 
-type Prepared = (Arc<ServedModel>, Settings, SampleSet, Sample, Vec<String>, Vec<Skipped>);
+/// A posted scene made the model's input: its sample and map, its agents' ids and the agents
+/// skipped, with the model and settings it asks for.
+pub(crate) struct Prepared {
+    pub model: Arc<ServedModel>,
+    pub settings: Settings,
+    pub map: RecordingMap,
+    pub sample: Sample,
+    pub ids: Vec<String>,
+    pub skipped: Vec<Skipped>,
+}
 
-/// The posted scene decoded, checked and made a sample, with its ids and the agents skipped.
-fn prepare_posted(state: &AppState, bytes: &[u8]) -> ApiResult<Prepared> {
-    let scene: PostedScene = super::dto::decode(bytes)?;
+/// A sample set of no samples holding `maps`, which samples refer to by index.
+pub(crate) fn map_set(cfg: &SampleConfig, maps: Vec<RecordingMap>) -> SampleSet {
+    SampleSet {
+        config: cfg.clone(),
+        recordings: maps,
+        samples: Vec::new(),
+        split: Split { train: vec![], val: vec![], test: vec![] },
+    }
+}
+
+/// The posted scene checked and made a sample.
+pub(crate) fn prepare_scene(state: &AppState, scene: PostedScene) -> ApiResult<Prepared> {
     let model = state.model(scene.model.as_deref())?;
-    let s = settings(&model, &scene.options, "options")?;
+    let settings = settings(&model, &scene.options, "options")?;
     let cfg = &model.model.config.sample;
     let (recording, ids, ego) = super::posted::recording_of(&scene, cfg.history, cfg.dt, cfg.piece_length)?;
     let (map, sample) = scene_sample(&recording, ego, cfg.history - 1, cfg)
@@ -186,12 +221,6 @@ fn prepare_posted(state: &AppState, bytes: &[u8]) -> ApiResult<Prepared> {
             },
         })
         .collect();
-    let sample_ids = sample.agents.iter().map(|a| ids[a.track as usize].clone()).collect();
-    let set = SampleSet {
-        config: cfg.clone(),
-        recordings: vec![map],
-        samples: Vec::new(),
-        split: Split { train: vec![], val: vec![], test: vec![] },
-    };
-    Ok((model, s, set, sample, sample_ids, skipped))
+    let ids = sample.agents.iter().map(|a| ids[a.track as usize].clone()).collect();
+    Ok(Prepared { model, settings, map, sample, ids, skipped })
 }

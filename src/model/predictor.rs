@@ -63,7 +63,9 @@ impl<'a> ModelPredictor<'a> {
         Ok(samples
             .iter()
             .enumerate()
-            .map(|(n, sample)| (0..sample.agents.len()).map(|i| self.ranked(&trajectories[n * a + i], &probabilities[n * a + i])).collect())
+            .map(|(n, sample)| {
+                (0..sample.agents.len()).map(|i| self.ranked(&trajectories[n * a + i], &probabilities[n * a + i])).collect()
+            })
             .collect())
     }
 

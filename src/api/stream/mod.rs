@@ -251,7 +251,13 @@ fn take_frame(
 
 /// The prediction of a pending frame: its scenes made now (the session moves on), the model run
 /// on the worker with every scene in one batch.
-fn predict(state: AppState, model: Arc<ServedModel>, s: &Settings, session: &Session, p: Pending) -> impl Future<Output = ServerMessage> + use<> {
+fn predict(
+    state: AppState,
+    model: Arc<ServedModel>,
+    s: &Settings,
+    session: &Session,
+    p: Pending,
+) -> impl Future<Output = ServerMessage> + use<> {
     let scenes = session.scenes(&p.frame);
     let (modes, steps) = (s.modes, s.steps);
     async move {
@@ -283,7 +289,7 @@ fn predict(state: AppState, model: Arc<ServedModel>, s: &Settings, session: &Ses
         let agents = scenes
             .predicted
             .iter()
-                .map(|(id, s, k)| {
+            .map(|(id, s, k)| {
                 let sample = &scenes.samples[*s];
                 let agent_type = scenes.recording.tracks[sample.agents[*k].track as usize].agent_type;
                 agent_modes(id.clone(), agent_type, &predictions[*s][*k], sample.ego, Frame::World)

@@ -27,7 +27,12 @@ impl Replay {
         let d = state.dataset(&r.dataset)?;
         if !d.set.recordings.iter().any(|m| m.name == r.recording) {
             let served: Vec<&str> = d.set.recordings.iter().map(|m| m.name.as_str()).collect();
-            return Err(ApiError::not_found(format!("recording `{}` of `{}` (served: {})", r.recording, d.name, served.join(", "))));
+            return Err(ApiError::not_found(format!(
+                "recording `{}` of `{}` (served: {})",
+                r.recording,
+                d.name,
+                served.join(", ")
+            )));
         }
         let speed = r.speed.unwrap_or(1.0);
         if !(speed > 0.0 && speed <= MAX_SPEED) {

@@ -5,11 +5,11 @@
 //! enough history lies within the radius of one.
 
 use super::messages::StreamFrame;
+use crate::api::MAX_EXTENT;
 use crate::api::dto::{PostedAgent, PostedPolyline, PostedState, Skipped};
 use crate::api::error::{ApiError, ApiResult, ErrorKind};
-use crate::api::MAX_EXTENT;
 use crate::api::posted::{agent_type, map_of, recording, tracks_of};
-use crate::sample::{RecordingMap, Sample, SampleConfig, SampleSet, Split, pieces, scene_sample_with};
+use crate::sample::{RecordingMap, Sample, SampleConfig, SampleSet, pieces, scene_sample_with};
 use crate::scene::{Class, Map, Recording};
 use std::collections::{BTreeMap, VecDeque};
 use std::sync::Arc;
@@ -100,7 +100,10 @@ impl Session {
         self.tracks.retain(|_, h| h.states.back().is_some_and(|s| s.time >= horizon));
         let new = frame.agents.iter().filter(|a| !self.tracks.contains_key(&a.id)).count();
         if self.tracks.len() + new > MAX_TRACKS {
-            return Err(ApiError::new(ErrorKind::TooLarge, format!("agents: more than {MAX_TRACKS} tracker ids within a history")));
+            return Err(ApiError::new(
+                ErrorKind::TooLarge,
+                format!("agents: more than {MAX_TRACKS} tracker ids within a history"),
+            ));
         }
         let anchor = *self.anchor.get_or_insert(frame.agents.first().map(|a| [a.x, a.y]).unwrap_or_default());
         for (i, a) in frame.agents.iter().enumerate() {
@@ -136,7 +139,12 @@ impl Session {
             .iter()
             .map(|a| {
                 let h = &self.tracks[&a.id];
-                PostedAgent { id: Some(a.id.clone()), agent_type: h.agent_type.clone(), size: h.size, history: resampled(h, frame.time, t_p, dt) }
+                PostedAgent {
+                    id: Some(a.id.clone()),
+                    agent_type: h.agent_type.clone(),
+                    size: h.size,
+                    history: resampled(h, frame.time, t_p, dt),
+                }
             })
             .collect();
         let tracks = tracks_of(&agents, self.anchor.unwrap_or_default(), t_p, dt)?;
@@ -181,12 +189,7 @@ impl Session {
 /// A sample set holding no samples, only `map` cut into the model's pieces.
 fn map_set(cfg: &SampleConfig, map: &Map) -> Arc<SampleSet> {
     let pieces = pieces(map, cfg.piece_length, cfg.polyline_points);
-    Arc::new(SampleSet {
-        config: cfg.clone(),
-        recordings: vec![RecordingMap { name: "stream".into(), pieces }],
-        samples: Vec::new(),
-        split: Split { train: vec![], val: vec![], test: vec![] },
-    })
+    Arc::new(crate::api::predict::map_set(cfg, vec![RecordingMap { name: "stream".into(), pieces }]))
 }
 
 fn waiting_reason(recording: &Recording, i: usize, cfg: &SampleConfig) -> String {
