@@ -13,11 +13,25 @@ pub enum Error {
     /// A bad argument or configuration value.
     #[error("{0}")]
     Invalid(String),
+    /// A failure inside the model's tensor library (a shape or a weight that does not fit).
+    #[error("model: {0}")]
+    Model(#[from] candle_core::Error),
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
+    /// The process exit status for this error's class (the README's table): 2 a bad argument or
+    /// configuration (as clap's usage errors), 3 bad data, 4 input or output, 5 inside the model.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Invalid(_) => 2,
+            Error::Format { .. } => 3,
+            Error::Io { .. } => 4,
+            Error::Model(_) => 5,
+        }
+    }
+
     pub fn io(path: &Path, source: std::io::Error) -> Error {
         Error::Io { path: path.to_path_buf(), source }
     }

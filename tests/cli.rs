@@ -63,6 +63,21 @@ fn bad_input_fails_clearly() {
 }
 
 #[test]
+fn the_exit_code_tells_the_class_of_error() {
+    // Usage (clap) and bad arguments: 2; bad data: 3; input or output: 4.
+    assert_eq!(run(&["inspect", "--no-such-flag"]).status.code(), Some(2));
+    let o = run(&["eval", "--predictor", "oracle", "--samples", "x"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let bad = std::env::temp_dir().join(format!("pd-bad-config-{}.json", std::process::id()));
+    std::fs::write(&bad, "{not json").unwrap();
+    let o = run(&["train", "--config", bad.to_str().unwrap(), "--out", "/tmp/never"]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    let o = run(&["inspect", "--data", "/nonexistent/dlp"]);
+    assert_eq!(o.status.code(), Some(4), "{}", text(&o));
+    std::fs::remove_file(&bad).unwrap();
+}
+
+#[test]
 fn serve_fails_clearly_on_a_bad_model_or_data() {
     let o = run(&["serve", "--addr", "127.0.0.1:0", "--model", "/nonexistent/model"]);
     assert!(!o.status.success() && text(&o).contains("/nonexistent/model"), "{}", text(&o));

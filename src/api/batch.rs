@@ -79,7 +79,7 @@ async fn predict_batch(
     let worker_state = state.clone();
     let prepared = state.worker().prepare(move || prepare_all(&worker_state, &bytes)).await??;
     let mut results: Vec<Option<BatchItem>> = Vec::new();
-    let mut groups: Vec<(Arc<ServedModel>, (usize, usize, u64), Vec<(usize, Prepared)>)> = Vec::new();
+    let mut groups: Vec<Group> = Vec::new();
     for (i, p) in prepared.into_iter().enumerate() {
         results.push(None);
         match p {
@@ -134,6 +134,10 @@ async fn predict_batch(
     let results = results.into_iter().map(|r| r.expect("every scene has its result")).collect();
     Ok(Json(BatchPrediction { results, batches, inference_ms: inference_s * 1e3 }))
 }
+
+/// Scenes that run in one model batch: the model, the settings (K, steps, hidden share as bits)
+/// and the members with their places in the request.
+type Group = (Arc<ServedModel>, (usize, usize, u64), Vec<(usize, Prepared)>);
 
 fn failed(e: ApiError) -> BatchItem {
     BatchItem { status: e.kind.status().as_u16(), prediction: None, error: Some(e) }

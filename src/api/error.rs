@@ -59,6 +59,9 @@ impl ErrorKind {
 pub struct ApiError {
     pub kind: ErrorKind,
     pub message: String,
+    /// The request's id (its `x-request-id`), in HTTP error bodies.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub request_id: Option<String>,
 }
 
 /// Seconds a client should wait after `busy`.
@@ -66,7 +69,7 @@ pub const RETRY_AFTER_S: u64 = 1;
 
 impl ApiError {
     pub fn new(kind: ErrorKind, message: impl Into<String>) -> ApiError {
-        ApiError { kind, message: message.into() }
+        ApiError { kind, message: message.into(), request_id: None }
     }
 
     pub fn invalid(message: impl Into<String>) -> ApiError {
@@ -85,7 +88,8 @@ impl ApiError {
 }
 
 impl IntoResponse for ApiError {
-    fn into_response(self) -> Response {
+    fn into_response(mut self) -> Response {
+        self.request_id = super::request_id::current();
         let status = self.kind.status();
         let busy = self.kind == ErrorKind::Busy;
         let mut response = (status, Json(self)).into_response();

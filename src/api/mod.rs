@@ -11,9 +11,11 @@ pub mod dto;
 pub mod error;
 pub mod evaluations;
 pub mod health;
+pub mod info;
 pub mod models;
 pub mod posted;
 pub mod predict;
+pub mod request_id;
 pub mod stream;
 pub mod telemetry;
 pub mod worker;
@@ -223,6 +225,7 @@ fn api() -> (Router<AppState>, utoipa::openapi::OpenApi) {
             "/api/v1",
             OpenApiRouter::new()
                 .merge(health::routes())
+                .merge(info::routes())
                 .merge(models::routes())
                 .merge(datasets::routes())
                 .merge(predict::routes())
@@ -250,18 +253,67 @@ pub fn app(state: AppState) -> Router {
     api.route("/metrics", axum::routing::get(metrics))
         .merge(SwaggerUi::new("/docs").url("/api/v1/openapi.json", spec))
         .fallback_service(ServeDir::new(&config.static_dir))
+        .layer(axum::middleware::from_fn(request_id::scope))
         .layer(axum::middleware::from_fn_with_state(state.clone(), telemetry::track))
         .layer(DefaultBodyLimit::max(config.body_limit))
         .layer(tower_http::timeout::RequestBodyTimeoutLayer::new(config.body_timeout))
         .layer(cors)
+        .layer(tower_http::compression::CompressionLayer::new())
         // 5xx answers are expected while loading (503) or saturated (504); internal errors are
         // logged with their detail where they happen, so the trace only warns.
-        .layer(TraceLayer::new_for_http().on_failure(DefaultOnFailure::new().level(tracing::Level::WARN)))
+        .layer(
+            TraceLayer::new_for_http()
+                .make_span_with(|r: &axum::http::Request<_>| {
+                    let id = r.headers().get(request_id::HEADER).and_then(|v| v.to_str().ok()).unwrap_or("-");
+                    tracing::info_span!("request", id = %id, method = %r.method(), uri = %r.uri())
+                })
+                .on_failure(DefaultOnFailure::new().level(tracing::Level::WARN)),
+        )
+        .layer(tower_http::request_id::PropagateRequestIdLayer::x_request_id())
+        .layer(tower_http::request_id::SetRequestIdLayer::x_request_id(request_id::Counter::default()))
+        .layer(axum::middleware::from_fn(request_id::screen))
         .with_state(state)
 }
 
 async fn metrics(axum::extract::State(state): axum::extract::State<AppState>) -> impl axum::response::IntoResponse {
-    ([(axum::http::header::CONTENT_TYPE, "text/plain; version=0.0.4")], state.telemetry().render())
+    use std::fmt::Write;
+    use std::sync::atomic::Ordering::Relaxed;
+    let mut out = state.telemetry().render();
+    let streams = state.streams();
+    let gauges = [
+        (
+            "parkdiffusion_inference_agents_in_use",
+            "gauge",
+            "Agents in inference now, of the compute budget.",
+            state.worker().in_use() as u64,
+        ),
+        ("parkdiffusion_stream_sessions", "gauge", "Stream sessions open.", streams.open() as u64),
+        ("parkdiffusion_stream_frames_total", "counter", "Frames received by stream sessions.", streams.frames.load(Relaxed)),
+        (
+            "parkdiffusion_stream_predicted_total",
+            "counter",
+            "Stream frames answered with a prediction.",
+            streams.predicted.load(Relaxed),
+        ),
+        (
+            "parkdiffusion_stream_dropped_total",
+            "counter",
+            "Stream frames not predicted: a newer one came first.",
+            streams.dropped.load(Relaxed),
+        ),
+    ];
+    for (name, kind, help, value) in gauges {
+        let _ = writeln!(out, "# HELP {name} {help}\n# TYPE {name} {kind}\n{name} {value}");
+    }
+    let _ = writeln!(
+        out,
+        "# HELP parkdiffusion_build_info The build.\n# TYPE parkdiffusion_build_info gauge\n\
+         parkdiffusion_build_info{{version=\"{}\",commit=\"{}\",profile=\"{}\"}} 1",
+        info::VERSION,
+        info::GIT_COMMIT,
+        info::PROFILE
+    );
+    ([(axum::http::header::CONTENT_TYPE, "text/plain; version=0.0.4")], out)
 }
 
 /// Serves `app(state)` on `listener` until SIGINT or SIGTERM (or `stop`), then lets the requests

@@ -10,6 +10,7 @@ use axum::response::Response;
 use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 const SECONDS: [f64; 10] = [0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1.0, 5.0];
@@ -55,17 +56,20 @@ struct Inner {
     inference: Histogram,
 }
 
-pub struct Telemetry(Mutex<Inner>);
+pub struct Telemetry(Mutex<Inner>, AtomicU64);
 
 impl Default for Telemetry {
     fn default() -> Telemetry {
-        Telemetry(Mutex::new(Inner {
-            requests: BTreeMap::new(),
-            latency: BTreeMap::new(),
-            queue: Histogram::new(&SECONDS),
-            agents: Histogram::new(&AGENTS),
-            inference: Histogram::new(&SECONDS),
-        }))
+        Telemetry(
+            Mutex::new(Inner {
+                requests: BTreeMap::new(),
+                latency: BTreeMap::new(),
+                queue: Histogram::new(&SECONDS),
+                agents: Histogram::new(&AGENTS),
+                inference: Histogram::new(&SECONDS),
+            }),
+            AtomicU64::new(0),
+        )
     }
 }
 
@@ -91,7 +95,12 @@ impl Telemetry {
 
     pub fn render(&self) -> String {
         let i = self.inner();
-        let mut out = String::from("# HELP parkdiffusion_requests_total HTTP requests by method, route and status.\n");
+        let mut out = format!(
+            "# HELP parkdiffusion_requests_in_flight Requests being answered.\n# TYPE parkdiffusion_requests_in_flight gauge\n\
+             parkdiffusion_requests_in_flight {}\n",
+            self.1.load(Ordering::Relaxed)
+        );
+        out += "# HELP parkdiffusion_requests_total HTTP requests by method, route and status.\n";
         out += "# TYPE parkdiffusion_requests_total counter\n";
         for ((method, route, status), n) in &i.requests {
             let _ =
@@ -131,13 +140,31 @@ fn status_class(status: u16) -> &'static str {
     }
 }
 
+/// One request in flight; counted out when answered or dropped (a client gone mid-request).
+struct InFlight<'a>(&'a AtomicU64);
+
+impl<'a> InFlight<'a> {
+    fn enter(count: &'a AtomicU64) -> InFlight<'a> {
+        count.fetch_add(1, Ordering::Relaxed);
+        InFlight(count)
+    }
+}
+
+impl Drop for InFlight<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::Relaxed);
+    }
+}
+
 /// Middleware: counts every request under its route template (not its raw path, so that ids do
 /// not explode the label set).
 pub async fn track(State(state): State<super::AppState>, request: Request, next: Next) -> Response {
     let route = request.extensions().get::<MatchedPath>().map_or("unmatched".to_string(), |m| m.as_str().to_string());
     let method = request.method().to_string();
     let started = Instant::now();
+    let in_flight = InFlight::enter(&state.telemetry().1);
     let response = next.run(request).await;
+    drop(in_flight);
     state.telemetry().request(&method, &route, response.status().as_u16(), started.elapsed().as_secs_f64());
     response
 }

@@ -28,6 +28,11 @@ impl Worker {
         Worker { slots: Arc::new(Semaphore::new(capacity as usize)), capacity, queue_wait, timeout }
     }
 
+    /// Agents in inference now.
+    pub fn in_use(&self) -> u32 {
+        self.capacity - self.slots.available_permits() as u32
+    }
+
     /// Runs `work` (decoding and checking a request) off the async threads, within the timeout
     /// but outside the agent budget.
     pub async fn prepare<T: Send + 'static>(&self, work: impl FnOnce() -> T + Send + 'static) -> ApiResult<T> {

@@ -38,10 +38,6 @@ struct Figures {
 
 const TIMED_BATCHES: usize = 20;
 
-fn candle(e: candle_core::Error) -> Error {
-    Error::Invalid(format!("bench: {e}"))
-}
-
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
@@ -56,7 +52,7 @@ pub fn run(model: Option<PathBuf>, source: &Source, samples: Option<PathBuf>, js
         }
         None => {
             let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
-            let m = ParkDiffusion::new(Config::new(set.config.clone()), vb).map_err(candle)?;
+            let m = ParkDiffusion::new(Config::new(set.config.clone()), vb)?;
             let n = varmap.all_vars().iter().map(|v| v.elem_count()).sum();
             (m, "untrained default configuration".into(), Some(n), TrainConfig::default())
         }
@@ -67,24 +63,23 @@ pub fn run(model: Option<PathBuf>, source: &Source, samples: Option<PathBuf>, js
         let Some(found) = set.samples.iter().find(|s| s.agents.len() >= agents) else { continue };
         let mut sample = found.clone();
         sample.agents.truncate(agents);
-        let batch = Batch::new(&set, &[&sample], soft, hard, &Device::Cpu).map_err(candle)?;
+        let batch = Batch::new(&set, &[&sample], soft, hard, &Device::Cpu)?;
         let mut times: Vec<f64> = (0..60)
             .map(|_| {
                 let t = Instant::now();
                 m.predict(&batch, None).map(|_| t.elapsed().as_secs_f64() * 1e3)
             })
-            .collect::<candle_core::Result<_>>()
-            .map_err(candle)?;
+            .collect::<candle_core::Result<_>>()?;
         times.drain(..10);
         times.sort_by(f64::total_cmp);
         scene_latency.push(Latency { agents, p50_ms: percentile(&times, 0.5), p95_ms: percentile(&times, 0.95) });
     }
     // 64 scenes spread over the whole set, as a training epoch would draw them.
     let group: Vec<&Sample> = set.samples.iter().step_by((set.samples.len() / 64).max(1)).take(64).collect();
-    let batch = Batch::new(&set, &group, soft, hard, &Device::Cpu).map_err(candle)?;
+    let batch = Batch::new(&set, &group, soft, hard, &Device::Cpu)?;
     let t = Instant::now();
     for _ in 0..3 {
-        m.predict(&batch, None).map_err(candle)?;
+        m.predict(&batch, None)?;
     }
     let batched_scenes_per_s = 3.0 * group.len() as f64 / t.elapsed().as_secs_f64();
     let epoch_seconds = epoch_seconds(&set, &training, TIMED_BATCHES)?;

@@ -118,18 +118,8 @@ enum Command {
         /// The split whose scenes are browsed and scored (all of them take ~0.8 GB for the default set).
         #[arg(long, value_enum, default_value_t = parkdiffusion::sample::SplitName::Val)]
         split: parkdiffusion::sample::SplitName,
-        /// Largest request body, bytes.
-        #[arg(long, default_value_t = parkdiffusion::api::BODY_LIMIT)]
-        body_limit: usize,
-        /// Origins allowed to call the API from a browser (CORS); repeat or comma-separate.
-        #[arg(long, value_delimiter = ',')]
-        cors_origin: Vec<String>,
-        /// Agents in inference at once; beyond, requests wait briefly, then get 429.
-        #[arg(long, default_value_t = 256)]
-        inference_agents: u32,
-        /// Server-side limit on one prediction, milliseconds.
-        #[arg(long, default_value_t = 10_000)]
-        timeout_ms: u64,
+        #[command(flatten)]
+        server: serve::ServerFlags,
     },
     /// Load-test the HTTP prediction endpoint on loopback (prints figures, asserts nothing).
     Loadtest {
@@ -208,15 +198,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Inspect { dir, source, json } => inspect::run(dir, &source, json),
         Command::Samples { source, out, json } => samples::run(&source, &out, json.as_deref()),
         Command::Report { model, ablations, configs, samples } => report::run(&model, &ablations, &configs, samples),
-        Command::Serve { addr, model, source, datasets, split, body_limit, cors_origin, inference_agents, timeout_ms } => {
-            let config = parkdiffusion::api::ServerConfig {
-                body_limit,
-                cors_origins: cors_origin,
-                inference_agents,
-                timeout: std::time::Duration::from_millis(timeout_ms),
-                ..Default::default()
-            };
-            serve::serve(serve::ServeArgs { addr, model, source, datasets, split, config })
+        Command::Serve { addr, model, source, datasets, split, server } => {
+            serve::serve(serve::ServeArgs { addr, model, source, datasets, split, server })
         }
         Command::Loadtest { model, agents, seconds, json } => load::run(model, agents, seconds, json),
         Command::Openapi { out } => serve::openapi(out.as_deref()),

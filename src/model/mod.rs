@@ -111,7 +111,7 @@ impl Architecture {
     /// Refuses what no model can be built or run with, naming the field.
     pub fn check(&self) -> crate::Result<()> {
         let fail = |what: String| Err(crate::Error::Invalid(format!("model configuration: {what}")));
-        if self.dim == 0 || self.heads == 0 || self.dim % self.heads != 0 {
+        if self.dim == 0 || self.heads == 0 || !self.dim.is_multiple_of(self.heads) {
             return fail(format!("dim {} must be a positive multiple of heads {}", self.dim, self.heads));
         }
         if self.denoiser_layers < 2 || self.modes == 0 || self.hidden == 0 || self.ode_hidden == 0 {

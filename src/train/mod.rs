@@ -73,10 +73,6 @@ impl TrainConfig {
     }
 }
 
-fn candle(e: candle_core::Error) -> Error {
-    Error::Invalid(format!("training: {e}"))
-}
-
 /// Initialises every weight from `seed`, in name order, so that training is repeatable (candle's
 /// CPU generator cannot be seeded): matrices and kernels uniform in ±1/√fan-in, biases uniform in
 /// ±0.05, embeddings standard normal; layer-norm weights stay 1 and their biases 0.
@@ -98,7 +94,7 @@ fn seed_weights(varmap: &VarMap, seed: u64) -> Result<()> {
             let bound = if dims.len() >= 2 { 1.0 / (dims[1..].iter().product::<usize>() as f32).sqrt() } else { 0.05 };
             (0..n).map(|_| rng.random_range(-bound..=bound)).collect()
         };
-        var.set(&Tensor::from_vec(values, dims, &Device::Cpu).map_err(candle)?).map_err(candle)?;
+        var.set(&Tensor::from_vec(values, dims, &Device::Cpu)?)?;
     }
     Ok(())
 }
@@ -108,7 +104,7 @@ fn clip_gradients(grads: &mut candle_core::backprop::GradStore, vars: &[Var], cl
     let mut total = 0.0;
     for v in vars {
         if let Some(g) = grads.get(v.as_tensor()) {
-            total += g.sqr().and_then(|s| s.sum_all()).and_then(|s| s.to_scalar::<f32>()).map_err(candle)? as f64;
+            total += g.sqr().and_then(|s| s.sum_all()).and_then(|s| s.to_scalar::<f32>())? as f64;
         }
     }
     let norm = total.sqrt();
@@ -116,7 +112,7 @@ fn clip_gradients(grads: &mut candle_core::backprop::GradStore, vars: &[Var], cl
         let scale = clip / norm;
         for v in vars {
             if let Some(g) = grads.remove(v.as_tensor()) {
-                grads.insert(v.as_tensor(), (g * scale).map_err(candle)?);
+                grads.insert(v.as_tensor(), (g * scale)?);
             }
         }
     }
@@ -152,7 +148,7 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
     cfg.model.check()?;
     let mut varmap = VarMap::new();
     let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
-    let model = ParkDiffusion::new(cfg.model(set), vb).map_err(candle)?;
+    let model = ParkDiffusion::new(cfg.model(set), vb)?;
     let mut state = Checkpoint {
         model: model.config.clone(),
         training: cfg.clone(),
@@ -172,7 +168,7 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
         if previous.model != state.model || previous.provenance.data_hash != hash {
             return Err(Error::Invalid(format!("--resume: {} was trained with another configuration or data", out.display())));
         }
-        varmap.load(out.join(WEIGHTS)).map_err(candle)?;
+        varmap.load(out.join(WEIGHTS))?;
         state = previous;
     } else {
         seed_weights(&varmap, cfg.seed)?;
@@ -192,7 +188,7 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
             weight_decay: cfg.weight_decay,
             ..Default::default()
         };
-        let mut opt = AdamW::new(vars.clone(), params).map_err(candle)?;
+        let mut opt = AdamW::new(vars.clone(), params)?;
         for epoch in done..epochs {
             let loss = run_epoch(&model, set, &train, cfg, stage, epoch, &vars, &mut opt)?;
             opt.set_learning_rate(opt.learning_rate() * cfg.decay);
@@ -244,21 +240,20 @@ fn step(
     opt: &mut AdamW,
 ) -> Result<f64> {
     let s = &model.config.sample;
-    let batch = Batch::new(set, chunk, s.max_soft, s.max_hard, &Device::Cpu).map_err(candle)?;
+    let batch = Batch::new(set, chunk, s.max_soft, s.max_hard, &Device::Cpu)?;
     let loss = if stage == 1 {
         let n = batch.agent_mask.elem_count();
         let t: Vec<usize> = (0..n).map(|_| rng.random_range(0..model.config.architecture.diffusion_steps)).collect();
         let noise: Vec<f32> = (0..n * s.future * 2).map(|_| StandardNormal.sample(rng)).collect();
-        let noise = Tensor::from_vec(noise, (n, s.future * 2), &Device::Cpu).map_err(candle)?;
+        let noise = Tensor::from_vec(noise, (n, s.future * 2), &Device::Cpu)?;
         model.denoising_loss(&batch, &t, &noise)
     } else {
         model.proposal_loss(&batch, &cfg.loss)
-    }
-    .map_err(candle)?;
-    let value = loss.to_scalar::<f32>().map_err(candle)? as f64;
-    let mut grads = loss.backward().map_err(candle)?;
+    }?;
+    let value = loss.to_scalar::<f32>()? as f64;
+    let mut grads = loss.backward()?;
     clip_gradients(&mut grads, vars, cfg.clip)?;
-    opt.step(&grads).map_err(candle)?;
+    opt.step(&grads)?;
     Ok(value)
 }
 
@@ -291,12 +286,12 @@ fn run_epoch(
 pub fn epoch_seconds(set: &SampleSet, cfg: &TrainConfig, timed: usize) -> Result<[f64; 2]> {
     let train: Vec<&Sample> = set.of_split(SplitName::Train).collect();
     let varmap = VarMap::new();
-    let model = ParkDiffusion::new(cfg.model(set), VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).map_err(candle)?;
+    let model = ParkDiffusion::new(cfg.model(set), VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu))?;
     seed_weights(&varmap, cfg.seed)?;
     let mut seconds = [0.0; 2];
     for (stage, out) in [1u8, 2].into_iter().zip(&mut seconds) {
         let vars = stage_vars(&model, &varmap, stage);
-        let mut opt = AdamW::new(vars.clone(), ParamsAdamW { lr: cfg.learning_rate, ..Default::default() }).map_err(candle)?;
+        let mut opt = AdamW::new(vars.clone(), ParamsAdamW { lr: cfg.learning_rate, ..Default::default() })?;
         let (mut rng, batches) = epoch_batches(&train, cfg, stage, 0);
         let n = timed.clamp(1, batches.len().max(1));
         let t = Instant::now();

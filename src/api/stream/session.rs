@@ -108,7 +108,7 @@ impl Session {
         let anchor = *self.anchor.get_or_insert(frame.agents.first().map(|a| [a.x, a.y]).unwrap_or_default());
         for (i, a) in frame.agents.iter().enumerate() {
             let d = (a.x - anchor[0]).hypot(a.y - anchor[1]);
-            if !(d <= MAX_EXTENT) {
+            if d.is_nan() || d > MAX_EXTENT {
                 return Err(ApiError::new(
                     ErrorKind::TooLarge,
                     format!("agents[{i}]: {d:.0} m from where the session started, the limit is {MAX_EXTENT} m"),
