@@ -1,6 +1,7 @@
 //! The demo page in a real browser: headless Chromium loads the page from the running server,
 //! runs the page's self-test (click an agent, press "next") and the DOM must show a drawn scene
-//! with predictions, the selected agent's modes and the changed scene; and the same for an inD
+//! with predictions, the selected agent's modes and the changed scene, and Live mode must draw
+//! streamed predictions; and the same for an inD
 //! dataset with its Lanelet2 map, served beside a DLP one by its own model. Screenshots are kept
 //! in target/browser/. Needs Debian's `chromium`; `.ci/run` installs it and sets
 //! PARKDIFFUSION_E2E=1, which turns a missing browser into a failure.
@@ -85,6 +86,11 @@ fn the_demo_draws_scenes_and_predictions_in_a_browser() {
     let data = small_data(&dir);
     let server = Server::start(&["--model", &model(), "--data", data.to_str().unwrap(), "--split", "all"]);
     check_page(browser, &dir, &format!("{}/#selftest", server.url), "demo.png");
+    // Live mode: the recording played through the stream socket, predictions drawn per frame.
+    let dom = run_chromium(browser, &dir.join("profile"), &["--dump-dom", "--virtual-time-budget=120000"], &format!("{}/#livetest", server.url));
+    assert_eq!(attribute(&dom, "data-livetest").as_deref(), Some("frames:true predictions:true"), "{}", &dom[..dom.len().min(1500)]);
+    let latency: f64 = attribute(&dom, "data-live-latency-ms").unwrap().parse().unwrap();
+    println!("live: last frame answered {latency} ms after it was sent");
     let _ = std::fs::remove_dir_all(dir);
 }
 
