@@ -87,8 +87,18 @@ fn the_demo_draws_scenes_and_predictions_in_a_browser() {
     let server = Server::start(&["--model", &model(), "--data", data.to_str().unwrap(), "--split", "all"]);
     check_page(browser, &dir, &format!("{}/#selftest", server.url), "demo.png");
     // Live mode: the recording played through the stream socket, predictions drawn per frame.
-    let dom = run_chromium(browser, &dir.join("profile"), &["--dump-dom", "--virtual-time-budget=120000"], &format!("{}/#livetest", server.url));
-    assert_eq!(attribute(&dom, "data-livetest").as_deref(), Some("frames:true predictions:true"), "{}", &dom[..dom.len().min(1500)]);
+    let dom = run_chromium(
+        browser,
+        &dir.join("profile"),
+        &["--dump-dom", "--virtual-time-budget=120000"],
+        &format!("{}/#livetest", server.url),
+    );
+    assert_eq!(
+        attribute(&dom, "data-livetest").as_deref(),
+        Some("frames:true predictions:true"),
+        "{}",
+        &dom[..dom.len().min(1500)]
+    );
     let latency: f64 = attribute(&dom, "data-live-latency-ms").unwrap().parse().unwrap();
     println!("live: last frame answered {latency} ms after it was sent");
     let _ = std::fs::remove_dir_all(dir);

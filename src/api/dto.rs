@@ -176,7 +176,7 @@ pub struct RecordingMap {
 }
 
 /// Settings of a prediction; every field may be left out.
-#[derive(Clone, Debug, Default, Deserialize, ToSchema)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 #[schema(example = json!({"modes": 6, "hide_polylines": 0.0, "frame": "world"}))]
 pub struct PredictOptions {
@@ -190,7 +190,7 @@ pub struct PredictOptions {
     pub frame: Option<Frame>,
 }
 
-#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[derive(Clone, Debug, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PostedState {
     pub x: f64,
@@ -201,7 +201,7 @@ pub struct PostedState {
     pub speed: Option<f64>,
 }
 
-#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[derive(Clone, Debug, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PostedAgent {
     /// The caller's name for the agent, echoed in the response (default: its index).
@@ -215,7 +215,7 @@ pub struct PostedAgent {
     pub history: Vec<PostedState>,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, ToSchema)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum PolylineKind {
     /// Drivable markings: lane lines, stall lines.
@@ -224,7 +224,7 @@ pub enum PolylineKind {
     Hard,
 }
 
-#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[derive(Clone, Debug, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PostedPolyline {
     pub kind: PolylineKind,
@@ -236,7 +236,7 @@ pub struct PostedPolyline {
 }
 
 /// A scene from the client, in its own coordinates.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[derive(Clone, Debug, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 #[schema(example = json!({
     "agents": [

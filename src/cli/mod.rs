@@ -121,16 +121,19 @@ enum Command {
         #[command(flatten)]
         server: serve::ServerFlags,
     },
-    /// Load-test the HTTP prediction endpoint on loopback (prints figures, asserts nothing).
+    /// Load-test the server on loopback: predictions in closed and open loops, stream sessions, a hostile mix (prints figures, asserts nothing).
     Loadtest {
         #[arg(long, default_value = "models/parkdiffusion-sim")]
         model: PathBuf,
         /// Agents in the posted scene.
         #[arg(long, default_value_t = 25)]
         agents: usize,
-        /// Seconds at each of 1, 4 and 16 clients.
+        /// Seconds at each level.
         #[arg(long, default_value_t = 5.0)]
         seconds: f64,
+        /// Requests a second of the open-loop level.
+        #[arg(long, default_value_t = 100.0)]
+        rate: f64,
         #[arg(long)]
         json: Option<PathBuf>,
     },
@@ -201,7 +204,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Serve { addr, model, source, datasets, split, server } => {
             serve::serve(serve::ServeArgs { addr, model, source, datasets, split, server })
         }
-        Command::Loadtest { model, agents, seconds, json } => load::run(model, agents, seconds, json),
+        Command::Loadtest { model, agents, seconds, rate, json } => {
+            load::run(load::LoadArgs { model, agents, seconds, rate, json })
+        }
         Command::Openapi { out } => serve::openapi(out.as_deref()),
         Command::Bench { model, source, samples, json } => bench::run(model, &source, samples, json),
         Command::Train { source, samples, out, config, resume } => train::run(&source, samples, &out, config.as_deref(), resume),

@@ -42,7 +42,7 @@ pub struct StreamFrame {
 }
 
 /// Play a recording of a served dataset through this session at real time (10 frames a second).
-#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[derive(Clone, Debug, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ReplayRequest {
     pub dataset: String,
@@ -56,7 +56,7 @@ pub struct ReplayRequest {
     pub speed: Option<f64>,
 }
 
-#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[derive(Clone, Debug, Deserialize, Serialize, ToSchema)]
 #[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
 pub enum ClientMessage {
     /// The session's map; replaces any earlier one.
