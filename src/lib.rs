@@ -12,8 +12,10 @@ pub mod formats;
 pub mod lot;
 pub mod model;
 pub mod predict;
+pub mod progress;
 pub mod sample;
 pub mod scene;
+pub mod seeded;
 pub mod sim;
 pub mod train;
 

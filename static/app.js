@@ -278,7 +278,12 @@ async function livetest() {
 async function main() {
   try {
     const ready = await fetch(`${API}/ready`).then((r) => r.json());
-    if (!ready.ready) { status("the server is still loading its model and data; reload in a moment", "loading"); setTimeout(main, 3000); return; }
+    if (!ready.ready) {
+      const work = ready.progress.map((p) => `${p.stage} ${p.done}/${p.total}${p.eta_s ? ` (about ${Math.ceil(p.eta_s)} s left)` : ""}`);
+      status(`the server is loading its model and data${work.length ? `: ${work.join(", ")}` : ""}; this page goes on by itself`, "loading");
+      setTimeout(main, 1000);
+      return;
+    }
     state.datasets = await api("datasets");
     $("dataset").innerHTML = state.datasets.map((d) => `<option>${d.name}</option>`).join("");
     const asked = new URLSearchParams(location.search).get("dataset");

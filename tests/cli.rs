@@ -22,6 +22,10 @@ fn the_pipeline_runs_from_the_command_line() {
     assert!(o.status.success(), "{}", text(&o));
     let o = run(&["inspect", "--format", "dlp", d]);
     assert!(o.status.success() && text(&o).contains("DJI_0002") && text(&o).contains("2 recordings"), "{}", text(&o));
+    // `--json -`: only the JSON, on standard output.
+    let o = run(&["inspect", "--json", "-", d]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("standard output is JSON alone");
+    assert_eq!(v.as_array().map(Vec::len), Some(2));
     let cache = dir.join("samples.bin");
     let o = run(&["samples", "--data", d, "--out", cache.to_str().unwrap()]);
     assert!(o.status.success() && text(&o).contains("training samples"), "{}", text(&o));

@@ -24,11 +24,13 @@ pub struct Health {
 }
 
 #[derive(Serialize, ToSchema)]
-#[schema(example = json!({"ready": true, "models": ["parkdiffusion-sim"], "datasets": ["dlp-sim"]}))]
+#[schema(example = json!({"ready": false, "models": [], "datasets": [], "progress": [{"stage": "simulating", "done": 1, "total": 3, "eta_s": 30.5}]}))]
 pub struct Readiness {
     pub ready: bool,
     pub models: Vec<String>,
     pub datasets: Vec<String>,
+    /// While loading: the work under way (the first start simulates its data and builds samples).
+    pub progress: Vec<crate::progress::Stage>,
 }
 
 /// A served model: its configuration, training provenance and shipped report.

@@ -31,8 +31,13 @@ async fn ready(State(state): State<AppState>) -> (StatusCode, Json<Readiness>) {
                 ready: true,
                 models: l.models.iter().map(|m| m.name.clone()).collect(),
                 datasets: l.datasets.iter().map(|d| d.name.clone()).collect(),
+                progress: Vec::new(),
             }),
         ),
-        Err(_) => (StatusCode::SERVICE_UNAVAILABLE, Json(Readiness { ready: false, models: Vec::new(), datasets: Vec::new() })),
+        Err(_) => {
+            let loading =
+                Readiness { ready: false, models: Vec::new(), datasets: Vec::new(), progress: crate::progress::active() };
+            (StatusCode::SERVICE_UNAVAILABLE, Json(loading))
+        }
     }
 }

@@ -6,13 +6,13 @@
 use super::data::samples_of;
 use candle_core::{DType, Device};
 use candle_nn::{VarBuilder, VarMap};
+use parkdiffusion::Result;
 use parkdiffusion::data::Source;
 use parkdiffusion::model::batch::Batch;
 use parkdiffusion::model::{Config, ParkDiffusion};
 use parkdiffusion::sample::{Sample, SplitName};
 use parkdiffusion::train::checkpoint::load_model;
 use parkdiffusion::train::{TrainConfig, epoch_seconds};
-use parkdiffusion::{Error, Result};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -42,7 +42,7 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
-pub fn run(model: Option<PathBuf>, source: &Source, samples: Option<PathBuf>, json: Option<PathBuf>) -> Result<()> {
+pub fn run(model: Option<PathBuf>, source: &Source, samples: Option<PathBuf>, output: super::Output) -> Result<()> {
     let (set, _) = samples_of(source, samples, parkdiffusion::sample::SplitName::All)?;
     let varmap = VarMap::new();
     let (m, name, parameters, training) = match &model {
@@ -94,23 +94,21 @@ pub fn run(model: Option<PathBuf>, source: &Source, samples: Option<PathBuf>, js
         epoch_seconds,
         samples_per_epoch,
     };
-    println!("model: {} ({} threads)", figures.model, figures.threads);
-    if let Some(n) = figures.parameters {
-        println!("parameters: {n}");
+    if output.table() {
+        println!("model: {} ({} threads)", figures.model, figures.threads);
+        if let Some(n) = figures.parameters {
+            println!("parameters: {n}");
+        }
+        println!("| agents | p50 [ms] | p95 [ms] |\n|---:|---:|---:|");
+        for l in &figures.scene_latency {
+            println!("| {} | {:.2} | {:.2} |", l.agents, l.p50_ms, l.p95_ms);
+        }
+        println!("batched: {:.0} scenes/s (64 scenes a batch)", figures.batched_scenes_per_s);
+        let [one, two] = figures.epoch_seconds;
+        println!(
+            "training epoch of {} samples (batch {}): stage 1 {one:.0} s, stage 2 {two:.0} s (from {TIMED_BATCHES} batches)",
+            figures.samples_per_epoch, training.batch_size
+        );
     }
-    println!("| agents | p50 [ms] | p95 [ms] |\n|---:|---:|---:|");
-    for l in &figures.scene_latency {
-        println!("| {} | {:.2} | {:.2} |", l.agents, l.p50_ms, l.p95_ms);
-    }
-    println!("batched: {:.0} scenes/s (64 scenes a batch)", figures.batched_scenes_per_s);
-    let [one, two] = figures.epoch_seconds;
-    println!(
-        "training epoch of {} samples (batch {}): stage 1 {one:.0} s, stage 2 {two:.0} s (from {TIMED_BATCHES} batches)",
-        figures.samples_per_epoch, training.batch_size
-    );
-    if let Some(path) = json {
-        let text = serde_json::to_string_pretty(&figures).expect("figures serialise");
-        std::fs::write(&path, text).map_err(|e| Error::io(&path, e))?;
-    }
-    Ok(())
+    output.json(&figures)
 }

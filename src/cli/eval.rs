@@ -78,10 +78,9 @@ pub fn run(
         std::io::Write::flush(f).map_err(|e| Error::io(path, e))?;
     }
     let report = Report::new(&set, &hash, scope.split, count, reports);
-    print!("{}", markdown(&report));
-    if let Some(path) = json {
-        let text = serde_json::to_string_pretty(&report).expect("reports serialise");
-        std::fs::write(&path, text).map_err(|e| Error::io(&path, e))?;
+    let output = super::Output(json.as_deref());
+    if output.table() {
+        print!("{}", markdown(&report));
     }
-    Ok(())
+    output.json(&report)
 }

@@ -28,7 +28,7 @@ fn default_budget() -> TrainConfig {
     }
 }
 
-pub fn run(data: &Path, config: Option<&Path>, out: &Path, json: Option<&Path>) -> Result<()> {
+pub fn run(data: &Path, config: Option<&Path>, out: &Path, output: super::Output) -> Result<()> {
     if !data.join("test").is_dir() {
         return Err(Error::format(data, "directory", "a fold holds train/, val/ and test/ folders of tables"));
     }
@@ -48,12 +48,10 @@ pub fn run(data: &Path, config: Option<&Path>, out: &Path, json: Option<&Path>) 
         reports.push(predictor_report(&p.name(), &e));
     }
     let report = Report::new(&set, &hash, SplitName::Test, samples, reports);
-    println!("{}", table(&report, data));
-    if let Some(path) = json {
-        let text = serde_json::to_string_pretty(&report).expect("reports serialise");
-        std::fs::write(path, text).map_err(|e| Error::io(path, e))?;
+    if output.table() {
+        println!("{}", table(&report, data));
     }
-    Ok(())
+    output.json(&report)
 }
 
 /// The standard table: minADE (independent over modes) and minFDE of every scored agent.

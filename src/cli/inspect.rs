@@ -26,7 +26,7 @@ struct RecordingSummary {
     notes: String,
 }
 
-pub fn run(dir: Option<PathBuf>, source: &Source, json: bool) -> Result<()> {
+pub fn run(dir: Option<PathBuf>, source: &Source, output: super::Output) -> Result<()> {
     let dir = dir.or_else(|| source.data.clone()).ok_or_else(|| Error::Invalid("inspect: give the data directory".into()))?;
     let out: Vec<RecordingSummary> = source
         .read(&dir)?
@@ -53,8 +53,8 @@ pub fn run(dir: Option<PathBuf>, source: &Source, json: bool) -> Result<()> {
             }
         })
         .collect();
-    if json {
-        println!("{}", serde_json::to_string_pretty(&out).expect("summaries serialise"));
+    output.json(&out)?;
+    if !output.table() {
         return Ok(());
     }
     let types: Vec<&str> = AgentType::ALL.iter().map(|t| t.name()).collect();

@@ -14,7 +14,30 @@ mod train;
 
 use clap::{Parser, Subcommand};
 use parkdiffusion::Result;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+/// Where a command's figures go: `--json FILE` writes them to FILE as well as printing the table
+/// for people; `--json -` prints only the JSON, on standard output, for tools.
+pub struct Output<'a>(Option<&'a Path>);
+
+impl Output<'_> {
+    /// Whether the table for people is printed.
+    pub fn table(&self) -> bool {
+        self.0 != Some(Path::new("-"))
+    }
+
+    pub fn json(&self, value: &impl serde::Serialize) -> Result<()> {
+        let text = serde_json::to_string_pretty(value).expect("figures serialise") + "\n";
+        match self.0 {
+            None => Ok(()),
+            Some(p) if p == Path::new("-") => {
+                print!("{text}");
+                Ok(())
+            }
+            Some(p) => parkdiffusion::error::write_atomic(p, text.as_bytes()),
+        }
+    }
+}
 
 #[derive(Parser)]
 #[command(
@@ -47,9 +70,9 @@ enum Command {
         dir: Option<PathBuf>,
         #[command(flatten)]
         source: parkdiffusion::data::Source,
-        /// Print JSON instead of a table.
+        /// Also write the summary as JSON to this file (`-`: only the JSON, on standard output).
         #[arg(long)]
-        json: bool,
+        json: Option<PathBuf>,
     },
     /// Build the paper's ego-centric samples and cache them in a binary file.
     Samples {
@@ -198,8 +221,8 @@ enum Command {
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Simulate { out, recordings, minutes, seed } => data::simulate(&out, recordings, minutes, seed),
-        Command::Inspect { dir, source, json } => inspect::run(dir, &source, json),
-        Command::Samples { source, out, json } => samples::run(&source, &out, json.as_deref()),
+        Command::Inspect { dir, source, json } => inspect::run(dir, &source, Output(json.as_deref())),
+        Command::Samples { source, out, json } => samples::run(&source, &out, Output(json.as_deref())),
         Command::Report { model, ablations, configs, samples } => report::run(&model, &ablations, &configs, samples),
         Command::Serve { addr, model, source, datasets, split, server } => {
             serve::serve(serve::ServeArgs { addr, model, source, datasets, split, server })
@@ -208,9 +231,9 @@ pub fn run(cli: Cli) -> Result<()> {
             load::run(load::LoadArgs { model, agents, seconds, rate, json })
         }
         Command::Openapi { out } => serve::openapi(out.as_deref()),
-        Command::Bench { model, source, samples, json } => bench::run(model, &source, samples, json),
+        Command::Bench { model, source, samples, json } => bench::run(model, &source, samples, Output(json.as_deref())),
         Command::Train { source, samples, out, config, resume } => train::run(&source, samples, &out, config.as_deref(), resume),
-        Command::Fold { data, config, out, json } => fold::run(&data, config.as_deref(), &out, json.as_deref()),
+        Command::Fold { data, config, out, json } => fold::run(&data, config.as_deref(), &out, Output(json.as_deref())),
         Command::Eval { predictor, model, hide_polylines, modes, steps, source, samples, split, protocol, json, dump } => {
             let scope = parkdiffusion::eval::Scope { split, limit: None, protocol };
             let how = eval::Inference { modes, steps, hide_percent: hide_polylines };

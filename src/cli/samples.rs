@@ -58,7 +58,7 @@ struct Figures {
     content_hash: String,
 }
 
-pub fn run(source: &Source, out: &Path, json: Option<&Path>) -> Result<()> {
+pub fn run(source: &Source, out: &Path, output: super::Output) -> Result<()> {
     let data = source.data.as_ref().ok_or_else(|| Error::Invalid("samples: give the data with --data".into()))?;
     let cfg = source.sample_config()?;
     let recordings: Vec<_> = source.read(data)?.into_iter().map(|r| r.recording).collect();
@@ -90,12 +90,10 @@ pub fn run(source: &Source, out: &Path, json: Option<&Path>) -> Result<()> {
         split: set.split.clone(),
         content_hash: hash,
     };
-    print(&figures, out);
-    if let Some(path) = json {
-        let text = serde_json::to_string_pretty(&figures).expect("figures serialise");
-        std::fs::write(path, text).map_err(|e| Error::io(path, e))?;
+    if output.table() {
+        print(&figures, out);
     }
-    Ok(())
+    output.json(&figures)
 }
 
 /// `f` of the agents of each split's samples.

@@ -149,7 +149,7 @@ impl Source {
     pub fn read_some(&self, dir: &Path, names: &[String]) -> Result<Vec<Read>> {
         use rayon::prelude::*;
         let reader = self.reader()?;
-        let bar = crate::eval::progress(names.len() as u64, "reading");
+        let bar = crate::progress::bar(names.len() as u64, "reading");
         let read = names
             .par_iter()
             .map(|name| {

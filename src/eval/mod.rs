@@ -22,17 +22,6 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 use std::io::Write;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-/// A progress bar with counts, rate and ETA.
-pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
-    let bar = indicatif::ProgressBar::new(len);
-    let style = indicatif::ProgressStyle::with_template("{msg:>12} [{bar:30}] {pos}/{len} {per_sec} ETA {eta}")
-        .expect("valid progress template")
-        .progress_chars("=> ");
-    bar.set_style(style);
-    bar.set_message(what.to_string());
-    bar
-}
-
 /// The groups the tables report: the paper's classes and all agents together.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -229,7 +218,7 @@ pub fn evaluate_some(
     }
     let name = predictor.name();
     let want_dump = dump.is_some();
-    let bar = progress(chosen.len() as u64, &name);
+    let bar = crate::progress::bar(chosen.len() as u64, &name);
     let (evaluation, lines) = chosen
         .par_iter()
         .map(|&(index, sample)| -> Result<(Evaluation, Vec<String>)> {

@@ -162,7 +162,7 @@ fn sample_at(
 /// Builds the samples of all `recordings` (in parallel, with a progress bar) under `split`.
 pub fn build_set(recordings: &[Recording], cfg: &SampleConfig, split: Split) -> Result<(SampleSet, BuildStats)> {
     use rayon::prelude::*;
-    let bar = crate::eval::progress(recordings.len() as u64, "samples");
+    let bar = crate::progress::bar(recordings.len() as u64, "samples");
     let built: Vec<(RecordingMap, Vec<Sample>, BuildStats)> = recordings
         .par_iter()
         .enumerate()

@@ -45,7 +45,7 @@ mod tests {
 
     #[test]
     fn ego_transform_is_invertible() {
-        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let mut rng = crate::seeded::SeededRng::seed_from_u64(7);
         for _ in 0..10_000 {
             let frame = EgoFrame {
                 x: rng.random_range(-200.0..200.0),

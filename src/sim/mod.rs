@@ -25,11 +25,11 @@ mod world;
 
 use crate::lot::{self, ENTRANCE_X};
 use crate::scene::{Recording, Track};
+use crate::seeded::SeededRng;
 use crate::{Error, Result};
 use junction::Junction;
 use layout::Layout;
 use pedestrian::Place;
-use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Exp};
 use roads::Roads;
@@ -126,7 +126,7 @@ pub fn simulate_some(
     if cfg.recordings == 0 || cfg.minutes.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return Err(Error::Invalid("the number of recordings and their minutes must be positive".into()));
     }
-    let bar = crate::eval::progress(indices.len() as u64, "simulating");
+    let bar = crate::progress::bar(indices.len() as u64, "simulating");
     let stats = indices
         .par_iter()
         .map(|&i| {
@@ -144,7 +144,7 @@ pub fn simulate_some(
 /// Simulates recording `index` of `cfg`. Recording DJI_0012 (or the first, when there are fewer
 /// than 12) has the real parking layout of DJI_0012; the others have random layouts.
 pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats) {
-    let mut rng = StdRng::seed_from_u64(cfg.seed.wrapping_mul(1_000_003).wrapping_add(index as u64));
+    let mut rng = SeededRng::seed_from_u64(cfg.seed.wrapping_mul(1_000_003).wrapping_add(index as u64));
     let stalls = lot::stalls();
     let roads = Roads::new();
     let real = index == 11 || (cfg.recordings < 12 && index == 0);
@@ -221,7 +221,7 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
     stats.waiting_at_gate = arrivals.len() - next_arrival;
     stats.stalled_at_end =
         world.agents.iter().filter(|a| a.active && a.speed == 0.0 && matches!(a.tasks.front(), Some(Task::Follow(..)))).count();
-    let mut noise = StdRng::seed_from_u64(rng.random());
+    let mut noise = SeededRng::seed_from_u64(rng.random());
     let mut obstacles = layout.obstacles;
     let mut tracks = Vec::new();
     for a in world.agents {

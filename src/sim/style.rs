@@ -7,7 +7,7 @@
 //! - Pedestrians: walking speed (log-normal around 1.25 m/s), a speed that drifts, how gently
 //!   they start and stop, and how far from the aisle they walk.
 
-use rand::rngs::StdRng;
+use crate::seeded::SeededRng;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, LogNormal, Normal, StandardNormal};
 
@@ -36,12 +36,12 @@ pub struct Style {
     /// (zero: a full stop).
     pub hesitating: f64,
     creep: f64,
-    rng: StdRng,
+    rng: SeededRng,
 }
 
 impl Style {
     pub fn vehicle(rng: &mut impl Rng) -> Style {
-        let mut own = StdRng::seed_from_u64(rng.random());
+        let mut own = SeededRng::seed_from_u64(rng.random());
         let cruise = Normal::new(5.0f64, 1.2).expect("valid normal").sample(&mut own).clamp(2.0, 8.0);
         Style {
             cruise,
@@ -62,7 +62,7 @@ impl Style {
     }
 
     pub fn pedestrian(rng: &mut impl Rng) -> Style {
-        let mut own = StdRng::seed_from_u64(rng.random());
+        let mut own = SeededRng::seed_from_u64(rng.random());
         let cruise = LogNormal::new(1.1f64.ln(), 0.22).expect("valid log-normal").sample(&mut own).clamp(0.5, 2.2);
         Style {
             cruise,

@@ -155,7 +155,7 @@ mod tests {
 
     #[test]
     fn errors_have_the_stated_spread_and_correlation() {
-        let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+        let mut rng = crate::seeded::SeededRng::seed_from_u64(1);
         let truth = straight(0.0, 30_000);
         let seen = observe(&truth, 0.04, &mut rng);
         let errors: Vec<f64> = seen.states.iter().map(|s| s.x).collect();
@@ -171,7 +171,7 @@ mod tests {
 
     #[test]
     fn dropouts_are_bridged_by_straight_lines() {
-        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let mut rng = crate::seeded::SeededRng::seed_from_u64(3);
         let mut states: Vec<State> = (0..20_000)
             .map(|k| State { x: (k as f64 * 0.01).sin() * 5.0, y: 0.0, heading: 0.0, speed: 0.0, accel: [0.0; 2] })
             .collect();
@@ -189,7 +189,7 @@ mod tests {
 
     #[test]
     fn the_reader_recovers_reversing_through_the_noise() {
-        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        let mut rng = crate::seeded::SeededRng::seed_from_u64(5);
         // Reversing slowly, as into a stall: 0.5 m/s backwards, heading east, moving west.
         let truth = straight(-0.5, 2_000);
         assert!(truth.states[1].x < truth.states[0].x);

@@ -13,11 +13,11 @@ use crate::model::batch::Batch;
 use crate::model::predictor::ModelPredictor;
 use crate::model::{Architecture, Config, LossWeights, ParkDiffusion};
 use crate::sample::{Sample, SampleSet, SplitName};
+use crate::seeded::SeededRng;
 use crate::{Error, Result};
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW, VarBuilder, VarMap};
 use checkpoint::{Checkpoint, EpochLog, Progress, Provenance, WEIGHTS, write_checkpoint};
-use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
@@ -77,7 +77,7 @@ impl TrainConfig {
 /// CPU generator cannot be seeded): matrices and kernels uniform in ±1/√fan-in, biases uniform in
 /// ±0.05, embeddings standard normal; layer-norm weights stay 1 and their biases 0.
 fn seed_weights(varmap: &VarMap, seed: u64) -> Result<()> {
-    let mut rng = StdRng::seed_from_u64(seed);
+    let mut rng = SeededRng::seed_from_u64(seed);
     let data = varmap.data().lock().expect("the variable map is not poisoned");
     let mut names: Vec<&String> = data.keys().collect();
     names.sort();
@@ -218,8 +218,8 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
 
 /// The batches of one epoch and the generator for its noise: one generator per (seed, stage,
 /// epoch), so that resuming replays the same epochs.
-fn epoch_batches<'s>(train: &[&'s Sample], cfg: &TrainConfig, stage: u8, epoch: usize) -> (StdRng, Vec<Vec<&'s Sample>>) {
-    let mut rng = StdRng::seed_from_u64(cfg.seed ^ ((stage as u64) << 32) ^ epoch as u64);
+fn epoch_batches<'s>(train: &[&'s Sample], cfg: &TrainConfig, stage: u8, epoch: usize) -> (SeededRng, Vec<Vec<&'s Sample>>) {
+    let mut rng = SeededRng::seed_from_u64(cfg.seed ^ ((stage as u64) << 32) ^ epoch as u64);
     let mut order: Vec<&Sample> = train.to_vec();
     order.shuffle(&mut rng);
     order.truncate(cfg.samples_per_epoch.unwrap_or(order.len()));
@@ -234,7 +234,7 @@ fn step(
     set: &SampleSet,
     chunk: &[&Sample],
     stage: u8,
-    rng: &mut StdRng,
+    rng: &mut SeededRng,
     vars: &[Var],
     cfg: &TrainConfig,
     opt: &mut AdamW,
@@ -269,7 +269,7 @@ fn run_epoch(
     opt: &mut AdamW,
 ) -> Result<f64> {
     let (mut rng, batches) = epoch_batches(train, cfg, stage, epoch);
-    let bar = crate::eval::progress(batches.len() as u64, &format!("stage {stage}"));
+    let bar = crate::progress::bar(batches.len() as u64, &format!("stage {stage}"));
     let (mut sum, mut count) = (0.0, 0usize);
     for chunk in &batches {
         sum += step(model, set, chunk, stage, &mut rng, vars, cfg, opt)?;
@@ -307,7 +307,7 @@ pub fn epoch_seconds(set: &SampleSet, cfg: &TrainConfig, timed: usize) -> Result
 /// and the agent counts range from 1 to 64, so random batches would spend most of their compute
 /// on padding. Sorting happens within pools of 16 batches, and the batches are shuffled, so each
 /// epoch still mixes the whole set.
-fn batches_by_size<'a, 's>(order: &'a mut [&'s Sample], size: usize, rng: &mut StdRng) -> Vec<&'a [&'s Sample]> {
+fn batches_by_size<'a, 's>(order: &'a mut [&'s Sample], size: usize, rng: &mut SeededRng) -> Vec<&'a [&'s Sample]> {
     for pool in order.chunks_mut(size * 16) {
         pool.sort_by_key(|s| s.agents.len());
     }

@@ -268,12 +268,11 @@ pub fn run(args: LoadArgs) -> Result<()> {
         hostile_largest,
         server_rss_mb: rss,
     };
-    print(&figures);
-    if let Some(path) = json {
-        let text = serde_json::to_string_pretty(&figures).expect("figures serialise");
-        parkdiffusion::error::write_atomic(&path, text.as_bytes())?;
+    let output = super::Output(json.as_deref());
+    if output.table() {
+        print(&figures);
     }
-    Ok(())
+    output.json(&figures)
 }
 
 fn print(f: &Figures) {
