@@ -337,8 +337,8 @@ async fn evaluation_jobs_report_progress_and_results() {
     let ids: Vec<u64> = list.as_array().unwrap().iter().map(|j| j["id"].as_u64().unwrap()).collect();
     assert_eq!(ids.len(), 2, "{list}");
     assert!(list[0]["result"].is_null() && list[0]["state"] == "done");
-    let (s, _, _) = call(&state, "DELETE", &format!("{url}/{}", ids[0]), None).await;
-    assert_eq!(s, StatusCode::NO_CONTENT);
+    let (s, gone) = json_of(&state, "DELETE", &format!("{url}/{}", ids[0]), None).await;
+    assert_eq!((s, gone["state"].as_str()), (StatusCode::OK, Some("done")));
     expect_error(&state, "GET", &format!("{url}/{}", ids[0]), None, StatusCode::NOT_FOUND, "not_found", "").await;
 }
 
@@ -350,18 +350,11 @@ async fn evaluation_jobs_are_cancelled_and_evicted() {
     let (s, job) = json_of(&state, "POST", url, Some(r#"{"dataset": "sim", "split": "all", "predictor": "model"}"#)).await;
     assert_eq!(s, StatusCode::ACCEPTED);
     let id = job["id"].as_u64().unwrap();
-    let (s, _, _) = call(&state, "DELETE", &format!("{url}/{id}"), None).await;
-    assert_eq!(s, StatusCode::ACCEPTED);
-    let mut last = Value::Null;
-    for _ in 0..400 {
-        last = json_of(&state, "GET", &format!("{url}/{id}"), None).await.1;
-        if last["state"] != "running" {
-            break;
-        }
-        tokio::time::sleep(Duration::from_millis(25)).await;
-    }
-    assert_eq!(last["state"], "cancelled", "{last}");
+    let (s, last) = json_of(&state, "DELETE", &format!("{url}/{id}"), None).await;
+    assert_eq!((s, last["state"].as_str()), (StatusCode::OK, Some("cancelled")), "{last}");
     assert!(last["done"].as_u64().unwrap() < last["total"].as_u64().unwrap(), "{last}");
+    // Deleted is gone, and the cancelled job leaves the single job thread to the next one soon.
+    expect_error(&state, "GET", &format!("{url}/{id}"), None, StatusCode::NOT_FOUND, "not_found", "").await;
     // Many short jobs: only the newest finished ones are kept.
     for _ in 0..parkdiffusion::api::evaluations::MAX_FINISHED + 5 {
         let body = r#"{"dataset": "sim", "split": "all", "predictor": "cv", "limit": 1}"#;

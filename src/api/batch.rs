@@ -13,7 +13,6 @@ use axum::extract::State;
 use axum::extract::rejection::BytesRejection;
 use axum::http::HeaderMap;
 use serde::{Deserialize, Serialize};
-use serde_json::value::RawValue;
 use std::sync::Arc;
 use std::time::Instant;
 use utoipa::ToSchema;
@@ -31,8 +30,8 @@ pub fn routes() -> OpenApiRouter<AppState> {
 #[serde(deny_unknown_fields)]
 pub struct BatchRequest {
     /// 1 to 64 scenes, each as `POST /predict` takes it.
-    #[schema(value_type = Vec<PostedScene>, min_items = 1, max_items = 64)]
-    pub scenes: Vec<Box<RawValue>>,
+    #[schema(min_items = 1, max_items = 64)]
+    pub scenes: Vec<PostedScene>,
 }
 
 /// One scene's outcome: its prediction, or the error `POST /predict` would have answered.
@@ -55,8 +54,9 @@ pub struct BatchPrediction {
     pub inference_ms: f64,
 }
 
-/// Predicts several posted scenes at once. A scene that is refused gets its error in its place
-/// and does not stop the others; the request itself fails only when it is not a list of scenes.
+/// Predicts several posted scenes at once. A scene that is refused (a limit, an unknown model or
+/// type) gets its error in its place and does not stop the others; the request itself fails when
+/// it is not a list of 1 to 64 scenes of the documented shape.
 #[utoipa::path(post, path = "/predict/batch", tag = "predict",
     request_body(content = BatchRequest, description = "The scenes"),
     responses(
@@ -143,22 +143,44 @@ fn failed(e: ApiError) -> BatchItem {
     BatchItem { status: e.kind.status().as_u16(), prediction: None, error: Some(e) }
 }
 
-/// The body decoded as a list of scenes, each checked and made a sample on its own (its errors
-/// name `scenes[i]`).
+/// What the schema states of a scene beyond its shape (item counts, `modes` ≥ 1, the hidden
+/// share in [0, 100]): a scene that breaks it fails the whole request, as the schema says; the
+/// limits the schema cannot state (history lengths, types, the model's K) are per scene.
+fn conforms(scene: &PostedScene) -> Result<(), String> {
+    use super::{MAX_AGENTS, MAX_POINTS, MAX_POLYLINES};
+    if !(1..=MAX_AGENTS).contains(&scene.agents.len()) {
+        return Err(format!("agents: {} agents, 1 to {MAX_AGENTS} are taken", scene.agents.len()));
+    }
+    if scene.polylines.len() > MAX_POLYLINES {
+        return Err(format!("polylines: {} polylines, at most {MAX_POLYLINES} are taken", scene.polylines.len()));
+    }
+    if let Some((k, p)) = scene.polylines.iter().enumerate().find(|(_, p)| !(2..=MAX_POINTS).contains(&p.points.len())) {
+        return Err(format!("polylines[{k}].points: {} points, 2 to {MAX_POINTS} are taken", p.points.len()));
+    }
+    if scene.options.modes == Some(0) {
+        return Err("options.modes: 0 is under 1".into());
+    }
+    match scene.options.hide_polylines {
+        Some(h) if !(0.0..=100.0).contains(&h) => Err(format!("options.hide_polylines: {h} is not in [0, 100]")),
+        _ => Ok(()),
+    }
+}
+
+/// The body decoded as a list of scenes (a scene of the wrong shape fails the request, as the
+/// schema says), each then checked and made a sample on its own (its errors name `scenes[i]`).
 fn prepare_all(state: &AppState, bytes: &[u8]) -> ApiResult<Vec<ApiResult<Prepared>>> {
     let request: BatchRequest = super::dto::decode(bytes)?;
     if request.scenes.is_empty() || request.scenes.len() > MAX_BATCH {
         let kind = if request.scenes.is_empty() { ErrorKind::InvalidField } else { ErrorKind::TooLarge };
         return Err(ApiError::new(kind, format!("scenes: {} scenes, 1 to {MAX_BATCH} are taken", request.scenes.len())));
     }
+    for (i, scene) in request.scenes.iter().enumerate() {
+        conforms(scene).map_err(|m| ApiError::invalid(format!("scenes[{i}].{m}")))?;
+    }
     Ok(request
         .scenes
-        .iter()
+        .into_iter()
         .enumerate()
-        .map(|(i, raw)| {
-            let named = |e: ApiError| ApiError::new(e.kind, format!("scenes[{i}]: {}", e.message));
-            let scene: PostedScene = super::dto::decode(raw.get().as_bytes()).map_err(named)?;
-            prepare_scene(state, scene).map_err(named)
-        })
+        .map(|(i, scene)| prepare_scene(state, scene).map_err(|e| ApiError::new(e.kind, format!("scenes[{i}]: {}", e.message))))
         .collect())
 }

@@ -68,15 +68,6 @@ fn count(sample: &Sample, class: Class) -> usize {
     sample.agents.iter().filter(|a| a.agent_type.class() == class).count()
 }
 
-fn class_named(name: &str) -> ApiResult<Class> {
-    match name {
-        "vehicle" => Ok(Class::Vehicle),
-        "pedestrian" => Ok(Class::Pedestrian),
-        "cyclist" => Ok(Class::Cyclist),
-        other => Err(ApiError::invalid(format!("class: `{other}` is not vehicle, pedestrian or cyclist"))),
-    }
-}
-
 /// The scenes of a dataset, in recording and ego order (consecutive scenes of one ego play back
 /// its drive), paged and filtered.
 #[utoipa::path(get, path = "/datasets/{dataset}/scenes", tag = "datasets",
@@ -98,7 +89,7 @@ async fn list_scenes(
     if !(1..=MAX_PAGE).contains(&limit) {
         return Err(ApiError::invalid(format!("limit: {limit} is not in 1..={MAX_PAGE}")));
     }
-    let class = q.class.as_deref().map(class_named).transpose()?;
+    let class = q.class.map(|c| c.class());
     let recording = match &q.recording {
         Some(name) => Some(
             d.set

@@ -91,10 +91,30 @@ pub struct SceneQuery {
     /// Only scenes with at least this many agents (the ego included).
     pub min_agents: Option<usize>,
     pub max_agents: Option<usize>,
-    /// Only scenes with at least one agent of this class: vehicle, pedestrian or cyclist.
-    pub class: Option<String>,
+    /// Only scenes with at least one agent of this class.
+    pub class: Option<ClassName>,
     /// Only scenes of this recording.
     pub recording: Option<String>,
+}
+
+/// An agent class of the paper: Car, Medium Vehicle and Bus are vehicles; Bicycle and Motorcycle
+/// cyclists.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum ClassName {
+    Vehicle,
+    Pedestrian,
+    Cyclist,
+}
+
+impl ClassName {
+    pub fn class(self) -> crate::scene::Class {
+        match self {
+            ClassName::Vehicle => crate::scene::Class::Vehicle,
+            ClassName::Pedestrian => crate::scene::Class::Pedestrian,
+            ClassName::Cyclist => crate::scene::Class::Cyclist,
+        }
+    }
 }
 
 #[derive(Serialize, ToSchema)]
@@ -188,6 +208,7 @@ pub struct PredictOptions {
     /// Denoising steps, 0 to the model's diffusion steps (default: the trained leapfrog steps).
     pub steps: Option<usize>,
     /// Percentage of the scene's polylines hidden from the model (Table IV's context masking).
+    #[schema(minimum = 0, maximum = 100)]
     pub hide_polylines: Option<f64>,
     pub frame: Option<Frame>,
 }
@@ -322,6 +343,7 @@ pub struct EvaluationRequest {
     pub split: Option<String>,
     pub predictor: PredictorName,
     /// Percentage of polylines hidden from the model.
+    #[schema(minimum = 0, maximum = 100)]
     pub hide_polylines: Option<f64>,
     /// Score only the first this many scenes of the split.
     pub limit: Option<usize>,

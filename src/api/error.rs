@@ -25,6 +25,8 @@ pub enum ErrorKind {
     IncompleteBody,
     /// No such dataset, scene, model or job.
     NotFound,
+    /// The stream was asked for without a WebSocket upgrade.
+    UpgradeRequired,
     /// The model is still loading.
     NotReady,
     /// Every inference slot is taken: retry after the `Retry-After` seconds.
@@ -45,6 +47,7 @@ impl ErrorKind {
             ErrorKind::PayloadTooLarge => StatusCode::PAYLOAD_TOO_LARGE,
             ErrorKind::IncompleteBody => StatusCode::REQUEST_TIMEOUT,
             ErrorKind::NotFound => StatusCode::NOT_FOUND,
+            ErrorKind::UpgradeRequired => StatusCode::UPGRADE_REQUIRED,
             ErrorKind::NotReady => StatusCode::SERVICE_UNAVAILABLE,
             ErrorKind::Busy => StatusCode::TOO_MANY_REQUESTS,
             ErrorKind::Timeout => StatusCode::GATEWAY_TIMEOUT,

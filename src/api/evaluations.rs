@@ -85,6 +85,7 @@ fn outcome(job: &Job) -> Option<(Result<serde_json::Value, String>, Instant)> {
 fn view(job: &Job, with_result: bool) -> EvaluationJob {
     let cancelled = job.progress.cancel.load(Ordering::Relaxed);
     let (state, result, error) = match outcome(job).map(|(r, _)| r) {
+        None if cancelled => (JobState::Cancelled, None, None),
         None => (JobState::Running, None, None),
         Some(Ok(v)) => (JobState::Done, with_result.then_some(v), None),
         Some(Err(_)) if cancelled => (JobState::Cancelled, None, None),
@@ -179,29 +180,25 @@ async fn list_evaluations(State(state): State<AppState>) -> Json<Vec<EvaluationJ
     Json(state.jobs().list().0.iter().map(|j| view(j, false)).collect())
 }
 
-/// Cancels a running job (it stops within a scene or so and is kept as `cancelled`), or forgets
-/// a finished one.
+/// Deletes a job: a running one is cancelled (it stops within a scene or so), and either way it
+/// is forgotten at once; the answer is the job as it stood.
 #[utoipa::path(delete, path = "/evaluations/{id}", tag = "evaluations",
     params(("id" = u64, Path, description = "Job id")),
     responses(
-        (status = 202, description = "Cancelling: the job as it stands", body = EvaluationJob),
-        (status = 204, description = "Forgotten"),
+        (status = 200, description = "Deleted (and cancelled if it was running): the job as it stood", body = EvaluationJob),
         (status = 404, description = "No such job", body = ApiError),
         (status = 422, description = "A bad id", body = ApiError),
     ))]
 async fn cancel_evaluation(
     State(state): State<AppState>,
     path: Result<Path<u64>, PathRejection>,
-) -> ApiResult<axum::response::Response> {
-    use axum::response::IntoResponse;
+) -> ApiResult<Json<EvaluationJob>> {
     let Path(id) = path?;
     let job = state.jobs().find(id)?;
-    if outcome(&job).is_none() {
-        job.progress.cancel.store(true, Ordering::Relaxed);
-        return Ok((StatusCode::ACCEPTED, Json(view(&job, false))).into_response());
-    }
+    job.progress.cancel.store(true, Ordering::Relaxed);
+    let stood = view(&job, false);
     state.jobs().list().0.retain(|j| j.id != id);
-    Ok(StatusCode::NO_CONTENT.into_response())
+    Ok(Json(stood))
 }
 
 /// An evaluation job: its progress, and its Table I / Table V report once done.

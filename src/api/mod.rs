@@ -208,12 +208,12 @@ impl AppState {
     info(
         title = "ParkDiffusion API",
         description = "Multi-agent, multi-modal trajectory prediction for parking lots (ParkDiffusion). \
-Errors share one shape, `{kind, message}`; the status of each kind: malformed_json 400, invalid_field 422, too_large 422, \
-payload_too_large 413, incomplete_body 408, not_found 404, not_ready 503, busy 429 (with Retry-After), timeout 504, internal 500. \
+Errors share one shape, `{kind, message, request_id}`; the status of each kind: malformed_json 400, invalid_field 422, too_large 422, \
+payload_too_large 413, incomplete_body 408, not_found 404, upgrade_required 426, not_ready 503, busy 429 (with Retry-After), timeout 504, internal 500. \
 Limits of a posted scene: 64 agents, T_p states per agent, 256 polylines of at most 512 points; request bodies \
 up to 1 MiB by default (`serve --body-limit`). Coordinates are metres, angles radians, times seconds."
     ),
-    components(schemas(error::ApiError, error::ErrorKind, stream::messages::ClientMessage, stream::messages::ServerMessage)),
+    components(schemas(error::ApiError, error::ErrorKind, dto::ClassName, stream::messages::ClientMessage, stream::messages::ServerMessage)),
     tags((name = "health"), (name = "models"), (name = "datasets"), (name = "predict"), (name = "evaluations"))
 )]
 struct ApiDoc;

@@ -95,7 +95,8 @@ pub struct StreamQuery {
     responses(
         (status = 101, description = "Switching to the WebSocket protocol"),
         (status = 404, description = "No such model", body = ApiError),
-        (status = 422, description = "A bad parameter (named), or not a WebSocket upgrade", body = ApiError),
+        (status = 422, description = "A bad parameter (named)", body = ApiError),
+        (status = 426, description = "Not a WebSocket upgrade", body = ApiError),
         (status = 429, description = "Every stream session is taken: retry after the Retry-After seconds", body = ApiError),
         (status = 503, description = "Still loading", body = ApiError),
     ))]
@@ -105,7 +106,8 @@ async fn stream(
     upgrade: Result<WebSocketUpgrade, axum::extract::ws::rejection::WebSocketUpgradeRejection>,
 ) -> ApiResult<Response> {
     let Query(q) = query?;
-    let upgrade = upgrade.map_err(|e| ApiError::invalid(format!("a stream needs a WebSocket upgrade: {e}")))?;
+    let upgrade =
+        upgrade.map_err(|e| ApiError::new(ErrorKind::UpgradeRequired, format!("a stream needs a WebSocket upgrade: {e}")))?;
     let model = state.model(q.model.as_deref())?;
     let options = super::dto::PredictOptions { modes: q.modes, steps: q.steps, ..Default::default() };
     let s = settings(&model, &options, "query")?;
