@@ -11,6 +11,7 @@ pub mod eval;
 pub mod formats;
 pub mod lot;
 pub mod model;
+pub mod model_report;
 pub mod predict;
 pub mod progress;
 pub mod sample;

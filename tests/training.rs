@@ -55,8 +55,8 @@ fn training_writes_a_repeatable_checkpoint_that_predicts() {
 
 #[test]
 fn the_model_report_holds_every_table() {
-    use parkdiffusion::eval::model_report::{Trained, build, find_config, report_markdown};
     use parkdiffusion::model::Components;
+    use parkdiffusion::model_report::{Trained, build, find_config, report_markdown};
     let set = samples_of(3);
     let base = std::env::temp_dir().join(format!("pd-report-{}", std::process::id()));
     let mut vanilla = tiny_training();

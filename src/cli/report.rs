@@ -2,7 +2,7 @@
 //! and beside its ablation models, and writes `report.json` and `report.md` into its directory.
 
 use super::data::samples_of;
-use parkdiffusion::eval::model_report::{Trained, build, find_config, report_markdown};
+use parkdiffusion::model_report::{Trained, build, find_config, report_markdown};
 use parkdiffusion::train::checkpoint::load_model;
 use parkdiffusion::{Error, Result};
 use std::path::{Path, PathBuf};

@@ -1,11 +1,10 @@
 //! Scoring predictors: the metric accumulators ([`metrics`]), the evaluation of a predictor over
-//! a split ([`evaluate`]), the paper's tables ([`report`]) and the report shipped with a model
-//! ([`model_report`]).
+//! a split ([`evaluate`]) and the paper's tables ([`report`]). It knows nothing of training;
+//! the report shipped beside a trained model, which needs both, is [`crate::model_report`].
 
 pub mod feasibility;
 pub mod joint;
 pub mod metrics;
-pub mod model_report;
 pub mod probability;
 pub mod report;
 

@@ -6,7 +6,7 @@
 
 use super::blocks::{EncoderLayer, apply};
 use crate::sample::FEATURES;
-use candle_core::{Device, Module, Result, Tensor};
+use candle_core::{Module, Result, Tensor};
 use candle_nn::rnn::{GRU, GRUConfig, RNN};
 use candle_nn::{Conv1d, Conv1dConfig, Linear, VarBuilder, conv1d, linear};
 
@@ -34,7 +34,7 @@ impl AgentEncoder {
             conv: conv1d(input, dim, 3, Conv1dConfig { padding: 1, ..Default::default() }, vb.pp("conv"))?,
             gru: candle_nn::rnn::gru(dim, dim, GRUConfig::default(), vb.pp("gru"))?,
             out: linear(2 * dim, dim, vb.pp("out"))?,
-            scale: Tensor::new(&SCALE, &Device::Cpu)?.to_device(vb.device())?,
+            scale: Tensor::new(&SCALE, vb.device())?,
         })
     }
 

@@ -168,6 +168,8 @@ pub struct ParkDiffusion {
     kinematics: Option<Kinematics>,
     denoiser: Denoiser,
     schedule: Schedule,
+    /// Where the weights live, as the VarBuilder gave them; batches are made there.
+    device: candle_core::Device,
 }
 
 /// Per agent of a batch: K trajectories (ego frame) [b, a, K, T_f, 2] and probabilities [b, a, K].
@@ -188,8 +190,13 @@ impl ParkDiffusion {
             kinematics: m.components.kinematics.then(|| Kinematics::new(m.ode_hidden, s.dt, vb.pp("kinematics"))).transpose()?,
             denoiser: Denoiser::new(values, hidden, dim, m.denoiser_layers, vb.pp("denoiser"))?,
             schedule: Schedule::linear(m.diffusion_steps, m.beta_start, m.beta_end),
+            device: vb.device().clone(),
             config,
         })
+    }
+
+    pub fn device(&self) -> &candle_core::Device {
+        &self.device
     }
 
     /// The contexts [b, a, dim] of the initializer and of the denoiser (the same tensor when

@@ -6,7 +6,6 @@ use super::ParkDiffusion;
 use super::batch::Batch;
 use crate::predict::{AgentPrediction, Predictor};
 use crate::sample::{Sample, SampleSet};
-use candle_core::Device;
 
 pub struct ModelPredictor<'a> {
     pub model: &'a ParkDiffusion,
@@ -55,7 +54,7 @@ impl<'a> ModelPredictor<'a> {
                 seen
             })
             .collect();
-        let batch = Batch::new(set, &seen.iter().collect::<Vec<_>>(), cfg.max_soft, cfg.max_hard, &Device::Cpu)?;
+        let batch = Batch::new(set, &seen.iter().collect::<Vec<_>>(), cfg.max_soft, cfg.max_hard, self.model.device())?;
         let out = self.model.predict(&batch, Some(self.steps))?;
         let (b, a, k) = out.probabilities.dims3()?;
         let trajectories: Vec<Vec<Vec<f32>>> = out.trajectories.reshape((b * a, k, cfg.future * 2))?.to_vec3()?;

@@ -3,10 +3,10 @@
 //! models), Table IV (context masking), Table V (agent counts), the data, the seeds, the training
 //! time and the commands that reproduce it.
 
-use super::metrics::Summary;
-use super::report::{PredictorReport, Report, markdown, predictor_report};
-use super::{Group, evaluate};
 use crate::baselines::{ConstantVelocity, Ekf};
+use crate::eval::metrics::Summary;
+use crate::eval::report::{PredictorReport, Report, markdown, predictor_report};
+use crate::eval::{Group, evaluate};
 use crate::model::predictor::ModelPredictor;
 use crate::model::{Architecture, Components, DenoiserContext, ParkDiffusion};
 use crate::predict::Predictor;
