@@ -58,12 +58,54 @@ pub fn create_file(path: &Path) -> Result<std::io::BufWriter<std::fs::File>> {
     std::fs::File::create(path).map(std::io::BufWriter::new).map_err(|e| Error::io(path, e))
 }
 
-/// Writes `bytes` to `path` through a temporary file beside it, renamed into place when complete:
-/// a kill at any moment leaves the old file or the new one, never a part.
+/// Writes `bytes` to `path` through a temporary file beside it, synced and renamed into place
+/// when complete: a kill at any moment leaves the old file or the new one, never a part.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".partial");
-    let tmp = std::path::PathBuf::from(tmp);
-    std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+    let mut file = AtomicFile::create(path)?;
+    std::io::Write::write_all(&mut file, bytes).map_err(|e| Error::io(path, e))?;
+    file.commit()
+}
+
+/// A file written through a temporary one beside it (`NAME.partial`), which [`AtomicFile::commit`]
+/// syncs and renames into place; dropped uncommitted, the temporary file is removed and the old
+/// file, if any, stays.
+pub struct AtomicFile {
+    out: Option<std::io::BufWriter<std::fs::File>>,
+    tmp: PathBuf,
+    path: PathBuf,
+}
+
+impl AtomicFile {
+    pub fn create(path: &Path) -> Result<AtomicFile> {
+        let mut tmp = path.as_os_str().to_owned();
+        tmp.push(".partial");
+        let tmp = PathBuf::from(tmp);
+        let out = std::fs::File::create(&tmp).map(std::io::BufWriter::new).map_err(|e| Error::io(&tmp, e))?;
+        Ok(AtomicFile { out: Some(out), tmp, path: path.to_path_buf() })
+    }
+
+    pub fn commit(mut self) -> Result<()> {
+        let out = self.out.take().expect("an atomic file is committed once");
+        let file = out.into_inner().map_err(|e| Error::io(&self.tmp, e.into_error()))?;
+        file.sync_all().map_err(|e| Error::io(&self.tmp, e))?;
+        std::fs::rename(&self.tmp, &self.path).map_err(|e| Error::io(&self.path, e))
+    }
+}
+
+impl std::io::Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.out.as_mut().expect("not yet committed").write(buf)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.out.as_mut().expect("not yet committed").flush()
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if self.out.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
 }

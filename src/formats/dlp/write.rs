@@ -16,7 +16,7 @@ fn token(name: &str, kind: &str, index: &[usize]) -> String {
 
 /// Writes `records` as one JSON object keyed by token, without building it in memory.
 fn write_keyed<T: Serialize>(path: &Path, records: impl Iterator<Item = (String, T)>) -> Result<()> {
-    let mut out = crate::error::create_file(path)?;
+    let mut out = crate::error::AtomicFile::create(path)?;
     let io = |e: std::io::Error| Error::io(path, e);
     out.write_all(b"{").map_err(io)?;
     for (i, (tok, rec)) in records.enumerate() {
@@ -27,7 +27,7 @@ fn write_keyed<T: Serialize>(path: &Path, records: impl Iterator<Item = (String,
         serde_json::to_writer(&mut out, &rec).map_err(|e| io(e.into()))?;
     }
     out.write_all(b"}").map_err(io)?;
-    out.flush().map_err(io)
+    out.commit()
 }
 
 fn link(tokens: &[String], i: usize, step: isize) -> String {
@@ -58,10 +58,6 @@ pub fn write_recording(dir: &Path, rec: &Recording) -> Result<()> {
         agents: Some(agent_tokens.clone()),
         obstacles: Some(obstacle_tokens.clone()),
     };
-    let path = file_of(dir, name, "scene");
-    let mut out = crate::error::create_file(&path)?;
-    serde_json::to_writer(&mut out, &scene).map_err(|e| Error::io(&path, e.into()))?;
-    out.flush().map_err(|e| Error::io(&path, e))?;
 
     let mut per_frame: Vec<Vec<String>> = vec![Vec::new(); rec.frame_count()];
     for (track, tokens) in rec.tracks.iter().zip(&instance_tokens) {
@@ -127,5 +123,10 @@ pub fn write_recording(dir: &Path, rec: &Recording) -> Result<()> {
         };
         (obstacle_tokens[i].clone(), rec)
     });
-    write_keyed(&file_of(dir, name, "obstacles"), obstacles)
+    write_keyed(&file_of(dir, name, "obstacles"), obstacles)?;
+    // The scene file last: recordings are listed by it, so one cut short is never listed.
+    let path = file_of(dir, name, "scene");
+    let mut out = crate::error::AtomicFile::create(&path)?;
+    serde_json::to_writer(&mut out, &scene).map_err(|e| Error::io(&path, e.into()))?;
+    out.commit()
 }
