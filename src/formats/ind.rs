@@ -49,12 +49,13 @@ pub fn recording_ids(dir: &Path) -> Result<Vec<String>> {
 }
 
 pub fn read_meta(dir: &Path, id: &str) -> Result<RecordingMeta> {
-    let csv = Csv::read(&file_of(dir, id, "recordingMeta"))?;
+    let mut csv = Csv::read(&file_of(dir, id, "recordingMeta"))?;
     let cols = ["locationId", "frameRate", "duration", "latLocation", "lonLocation", "xUtmOrigin", "yUtmOrigin"]
         .map(|c| csv.column(c))
         .into_iter()
         .collect::<Result<Vec<_>>>()?;
-    let row = csv.rows().next().ok_or_else(|| Error::format(csv.file(), "line 2", "no data row"))??;
+    let file = csv.file().to_path_buf();
+    let row = csv.rows().next().ok_or_else(|| Error::format(&file, "line 2", "no data row"))??;
     let meta = RecordingMeta {
         id: id.to_string(),
         location: row.get::<u32>(cols[0])?,
@@ -120,7 +121,7 @@ struct TrackMeta {
 
 /// The tracks of `XX_tracksMeta.csv` by track id.
 fn read_tracks_meta(dir: &Path, id: &str) -> Result<BTreeMap<u32, TrackMeta>> {
-    let csv = Csv::read(&file_of(dir, id, "tracksMeta"))?;
+    let mut csv = Csv::read(&file_of(dir, id, "tracksMeta"))?;
     let [track, first, last, count, width, length, class] =
         ["trackId", "initialFrame", "finalFrame", "numFrames", "width", "length", "class"].map(|c| csv.column(c));
     let (track, first, last, count, width, length, class) = (track?, first?, last?, count?, width?, length?, class?);
@@ -150,7 +151,7 @@ fn read_tracks_meta(dir: &Path, id: &str) -> Result<BTreeMap<u32, TrackMeta>> {
 pub fn read_recording(dir: &Path, id: &str, map: Option<&Path>) -> Result<(Recording, IndReport)> {
     let meta = read_meta(dir, id)?;
     let tracks_meta = read_tracks_meta(dir, id)?;
-    let csv = Csv::read(&file_of(dir, id, "tracks"))?;
+    let mut csv = Csv::read(&file_of(dir, id, "tracks"))?;
     let names = ["trackId", "frame", "xCenter", "yCenter", "heading", "lonVelocity", "latAcceleration", "lonAcceleration"];
     let c = names.map(|n| csv.column(n)).into_iter().collect::<Result<Vec<_>>>()?;
     let mut states: BTreeMap<u32, Vec<(u32, State)>> = BTreeMap::new();
