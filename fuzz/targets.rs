@@ -75,8 +75,11 @@ pub fn posted_scene(data: &[u8]) {
     let _ = parkdiffusion::sample::scene_sample(&recording, ego, cfg.history - 1, &cfg);
 }
 
+/// A target's body.
+pub type Target = fn(&[u8]);
+
 /// Every target by name, for the corpus replay.
-pub const TARGETS: [(&str, fn(&[u8])); 6] = [
+pub const TARGETS: [(&str, Target); 6] = [
     ("dlp_reader", dlp_reader),
     ("ind_reader", ind_reader),
     ("lanelet2_reader", lanelet2_reader),
