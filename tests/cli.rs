@@ -29,6 +29,8 @@ fn the_pipeline_runs_from_the_command_line() {
     let cache = dir.join("samples.bin");
     let o = run(&["samples", "--data", d, "--out", cache.to_str().unwrap()]);
     assert!(o.status.success() && text(&o).contains("training samples"), "{}", text(&o));
+    // Progress bars are for a terminal: none in captured output.
+    assert!(!text(&o).contains("ETA"), "{}", text(&o));
     let json = dir.join("eval.json");
     let dump = dir.join("dump.jsonl");
     let o = run(&[
