@@ -1,5 +1,5 @@
 //! The bodies of the fuzz targets, shared by the libFuzzer binaries (`fuzz_targets/`) and the
-//! test that replays their corpora (`tests/fuzz_corpus.rs`). Each takes arbitrary bytes, writes
+//! test that replays their corpora (`tests/robust/fuzz_corpus.rs`). Each takes arbitrary bytes, writes
 //! the files a reader reads into a folder of its own (inputs with several files are split at
 //! 0xFF bytes, which JSON, CSV and XML text never hold) or takes them as the body a client posts,
 //! and runs the reader. Any error is a fine answer; a panic, an abort or a hang is a finding.

@@ -150,29 +150,43 @@ impl Session {
         let tracks = tracks_of(&agents, self.anchor.unwrap_or_default(), t_p, dt)?;
         let recording = recording(tracks, Default::default(), t_p, dt);
         let now = t_p - 1;
-        // Centres: agents seen over the whole history, vehicles first, those that moved most first.
-        let mut centres: Vec<(bool, f64, usize)> = recording
-            .tracks
-            .iter()
-            .enumerate()
-            .filter(|(_, t)| t.first_frame == 0 && t.agent_type.class() != Class::Other)
-            .map(|(i, t)| {
-                let (a, b) = (t.states[0], t.states[now]);
-                (t.agent_type.class() != Class::Vehicle, -(b.x - a.x).hypot(b.y - a.y), i)
+        // Centres, as few as cover every agent: agents seen over the whole history, each time the
+        // one that brings the most agents not yet covered within the radius (ties: vehicles, then
+        // those that moved most, as the model's egos do).
+        let tracks = &recording.tracks;
+        let at = |i: usize| tracks[i].states.last().map_or([0.0, 0.0], |s| [s.x, s.y]);
+        let predictable = |i: usize| tracks[i].agent_type.class() != Class::Other;
+        let mut candidates: Vec<(bool, f64, usize)> = (0..tracks.len())
+            .filter(|&i| tracks[i].first_frame == 0 && predictable(i))
+            .map(|i| {
+                let (a, b) = (tracks[i].states[0], tracks[i].states[now]);
+                (tracks[i].agent_type.class() != Class::Vehicle, -(b.x - a.x).hypot(b.y - a.y), i)
             })
             .collect();
-        centres.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
+        candidates.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
         let mut place: Vec<Option<(usize, usize)>> = vec![None; agents.len()];
         let mut samples = Vec::new();
-        for (_, _, centre) in centres {
-            if place[centre].is_some() {
-                continue;
-            }
+        loop {
+            let gain = |c: usize| {
+                let p = at(c);
+                (0..tracks.len())
+                    .filter(|&i| {
+                        place[i].is_none() && predictable(i) && (at(i)[0] - p[0]).hypot(at(i)[1] - p[1]) <= self.cfg.radius
+                    })
+                    .count()
+            };
+            // The first of the most gainful, in the order above.
+            let Some((best, _)) =
+                candidates.iter().map(|c| (c.2, gain(c.2))).filter(|(_, g)| *g > 0).rev().max_by_key(|(_, g)| *g)
+            else {
+                break;
+            };
             let sample =
-                scene_sample_with(&recording, &self.set.recordings[0], centre, now, &self.cfg).map_err(ApiError::internal)?;
+                scene_sample_with(&recording, &self.set.recordings[0], best, now, &self.cfg).map_err(ApiError::internal)?;
             for (k, a) in sample.agents.iter().enumerate() {
                 place[a.track as usize].get_or_insert((samples.len(), k));
             }
+            candidates.retain(|c| c.2 != best);
             samples.push(sample);
         }
         let (mut predicted, mut waiting) = (Vec::new(), Vec::new());

@@ -2,9 +2,7 @@
 //! mainstream generator from PyPI) drives the running server: tests/client/check.py. `.ci/run`
 //! installs the generator and sets PARKDIFFUSION_E2E=1, which turns a missing one into a failure.
 
-mod common;
-
-use common::{Server, model, root, small_data};
+use crate::common::{Server, model, root, small_data};
 use std::process::Command;
 
 #[test]

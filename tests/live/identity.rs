@@ -1,11 +1,9 @@
 //! What a toolchain builds on: the server's identity (`/info`), request ids in headers and error
 //! bodies, gzip for JSON, and the service metrics.
 
-mod common;
-
+use crate::common::served::{loaded, ready_state};
 use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
-use common::served::{loaded, ready_state};
 use http_body_util::BodyExt;
 use parkdiffusion::api::{ServerConfig, app};
 use serde_json::Value;

@@ -2,7 +2,7 @@
 //! kept) through the same target bodies the fuzzers run: every input must be answered without a
 //! panic. Fuzzing itself runs outside the tests (`cargo +nightly fuzz run <target>` in `fuzz/`).
 
-#[path = "../fuzz/targets.rs"]
+#[path = "../../fuzz/targets.rs"]
 mod targets;
 
 use std::path::Path;

@@ -2,9 +2,7 @@
 //! frames' ids, agents waiting for history, stale frames dropped and counted, refused messages
 //! that leave the session open, the session cap, the idle timeout and replays.
 
-mod common;
-
-use common::served::loaded;
+use crate::common::served::loaded;
 use futures_util::{SinkExt, StreamExt};
 use parkdiffusion::api::{AppState, Loaded, ServerConfig, serve_until};
 use serde_json::{Value, json};

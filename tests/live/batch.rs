@@ -1,10 +1,8 @@
 //! Batch prediction: one result or error per scene in order, one model batch per model and
 //! settings, and the same modes as predicting each scene alone.
 
-mod common;
-
+use crate::common::served::{json_of, ready_state};
 use axum::http::StatusCode;
-use common::served::{json_of, ready_state};
 use parkdiffusion::api::ServerConfig;
 use parkdiffusion::api::batch::MAX_BATCH;
 use serde_json::{Value, json};

@@ -5,9 +5,7 @@
 //! a static schema, and are answered 422. `.ci/run` installs schemathesis and sets
 //! PARKDIFFUSION_E2E=1, which turns a missing one into a failure.
 
-mod common;
-
-use common::{Server, model, small_data};
+use crate::common::{Server, model, small_data};
 use std::process::Command;
 
 #[test]

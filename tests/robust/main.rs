@@ -1,0 +1,4 @@
+//! Data that is complete or refused, and the fuzz targets' corpora replayed.
+
+mod data;
+mod fuzz_corpus;
