@@ -402,5 +402,4 @@ async fn shutdown() {
     #[cfg(not(unix))]
     let terminate = std::future::pending::<()>();
     tokio::select! { _ = interrupt => {}, _ = terminate => {} }
-    tracing::info!("shutting down: finishing the requests in flight");
 }
