@@ -154,7 +154,9 @@ impl Session {
         // one that brings the most agents not yet covered within the radius (ties: vehicles, then
         // those that moved most, as the model's egos do).
         let tracks = &recording.tracks;
-        let at = |i: usize| tracks[i].states.last().map_or([0.0, 0.0], |s| [s.x, s.y]);
+        // Positions now, once: the cover below compares every candidate with every agent.
+        let pos: Vec<[f64; 2]> = tracks.iter().map(|t| t.states.last().map_or([0.0, 0.0], |s| [s.x, s.y])).collect();
+        let at = |i: usize| pos[i];
         let predictable = |i: usize| tracks[i].agent_type.class() != Class::Other;
         let mut candidates: Vec<(bool, f64, usize)> = (0..tracks.len())
             .filter(|&i| tracks[i].first_frame == 0 && predictable(i))
