@@ -48,8 +48,37 @@ fn training_writes_a_repeatable_checkpoint_that_predicts() {
     let resumed = train(&set, "hash", &tiny_training(), &a, true).unwrap();
     assert_eq!(resumed.history.len(), 2);
     assert_eq!(std::fs::read(a.join("model.safetensors")).unwrap(), before);
-    // …but not with other data.
+    // …but not with other data or other settings.
     assert!(train(&set, "other", &tiny_training(), &a, true).is_err());
+    assert!(train(&set, "hash", &TrainConfig { learning_rate: 0.5, ..tiny_training() }, &a, true).is_err());
+    std::fs::remove_dir_all(base).unwrap();
+}
+
+/// A run stopped after an epoch and resumed ends with the very weights of a run without a break:
+/// the optimizer's moments, the learning rate and the epochs' random draws all carry on.
+#[test]
+fn a_resumed_run_is_the_run_without_a_break() {
+    let set = samples();
+    let base = std::env::temp_dir().join(format!("pd-resume-{}", std::process::id()));
+    let (whole, stopped) = (base.join("whole"), base.join("stopped"));
+    let full = TrainConfig { initializer_epochs: 3, ..tiny_training() };
+    let unbroken = train(&set, "hash", &full, &whole, false).unwrap();
+    // The same run stopped after the first stage-2 epoch, then resumed for the other two.
+    train(&set, "hash", &TrainConfig { initializer_epochs: 1, ..full.clone() }, &stopped, false).unwrap();
+    let resumed = train(&set, "hash", &full, &stopped, true).unwrap();
+    let losses = |c: &parkdiffusion::train::checkpoint::Checkpoint| c.history.iter().map(|h| h.train_loss).collect::<Vec<_>>();
+    assert_eq!(losses(&resumed), losses(&unbroken));
+    let weights = |d: &std::path::Path| std::fs::read(d.join("model.safetensors")).unwrap();
+    assert_eq!(weights(&stopped), weights(&whole));
+    assert_eq!(resumed.training, full);
+
+    // Without the optimizer's state a run cannot go on exactly, and says so.
+    std::fs::remove_file(stopped.join("optimizer.safetensors")).unwrap();
+    let more = TrainConfig { initializer_epochs: 4, ..full.clone() };
+    train(&set, "hash", &TrainConfig { initializer_epochs: 2, ..full.clone() }, &whole, false).unwrap();
+    std::fs::remove_file(whole.join("optimizer.safetensors")).unwrap();
+    let err = train(&set, "hash", &more, &whole, true).unwrap_err().to_string();
+    assert!(err.contains("optimizer.safetensors"), "{err}");
     std::fs::remove_dir_all(base).unwrap();
 }
 

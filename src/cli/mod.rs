@@ -96,7 +96,8 @@ enum Command {
         /// A JSON file with training settings (see `TrainConfig`).
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Continue the checkpoint in --out.
+        /// Continue the run in --out where it stopped, exactly as if it had not (weights, optimizer
+        /// state, learning rate, random draws); the epoch counts may be raised to train longer.
         #[arg(long)]
         resume: bool,
     },

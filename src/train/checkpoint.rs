@@ -12,6 +12,8 @@ use std::path::Path;
 
 pub const CONFIG: &str = "config.json";
 pub const WEIGHTS: &str = "model.safetensors";
+/// The optimizer's moments after the last epoch, for resuming (not needed to serve).
+pub const OPTIMIZER: &str = "optimizer.safetensors";
 
 /// Where a model's weights came from, so that every number names its model and data.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

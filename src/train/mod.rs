@@ -4,9 +4,11 @@
 //! min-over-K distance plus the cross-entropy of the mode probabilities. AdamW with a per-epoch
 //! exponential learning-rate decay, global gradient-norm clipping, a seed for everything random,
 //! a progress bar with loss and ETA, validation figures after each stage-2 epoch, and a
-//! checkpoint after every epoch that `--resume` continues from.
+//! checkpoint after every epoch (weights, optimizer moments, progress) that a resumed run continues
+//! from exactly.
 
 pub mod checkpoint;
+pub mod optimizer;
 
 use crate::eval::{Group, evaluate};
 use crate::model::batch::Batch;
@@ -16,8 +18,9 @@ use crate::sample::{Sample, SampleSet, SplitName};
 use crate::seeded::SeededRng;
 use crate::{Error, Result};
 use candle_core::{DType, Device, Tensor, Var};
-use candle_nn::{AdamW, Optimizer, ParamsAdamW, VarBuilder, VarMap};
-use checkpoint::{Checkpoint, EpochLog, Progress, Provenance, WEIGHTS, write_checkpoint};
+use candle_nn::{VarBuilder, VarMap};
+use checkpoint::{Checkpoint, EpochLog, OPTIMIZER, Progress, Provenance, WEIGHTS, write_checkpoint};
+use optimizer::{AdamW, Params};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
@@ -71,6 +74,19 @@ impl TrainConfig {
     fn model(&self, set: &SampleSet) -> Config {
         Config { sample: set.config.clone(), architecture: self.model.clone() }
     }
+
+    /// The learning rate of `epoch` (from 0) of a stage, multiplied epoch by epoch as a run
+    /// without a break does, so that a resumed run uses the very same rates.
+    fn rate_of_epoch(&self, epoch: usize) -> f64 {
+        (0..epoch).fold(self.learning_rate, |lr, _| lr * self.decay)
+    }
+
+    /// Whether a run with `self` continues one made with `other`: the same settings but for the
+    /// epoch counts (a finished run may be trained for longer).
+    fn continues(&self, other: &TrainConfig) -> bool {
+        let epochless = |c: &TrainConfig| TrainConfig { denoiser_epochs: 0, initializer_epochs: 0, ..c.clone() };
+        epochless(self) == epochless(other)
+    }
 }
 
 /// Initialises every weight from `seed`, in name order, so that training is repeatable (candle's
@@ -120,11 +136,12 @@ fn clip_gradients(grads: &mut candle_core::backprop::GradStore, vars: &[Var], cl
 }
 
 /// The variables stage `stage` of `model` trains (see [`ParkDiffusion::trains`]), in name order.
-fn stage_vars(model: &ParkDiffusion, varmap: &VarMap, stage: u8) -> Vec<Var> {
+fn stage_vars(model: &ParkDiffusion, varmap: &VarMap, stage: u8) -> Vec<(String, Var)> {
     let data = varmap.data().lock().expect("the variable map is not poisoned");
-    let mut named: Vec<(&String, &Var)> = data.iter().filter(|(n, _)| model.trains(n, stage)).collect();
-    named.sort_by_key(|(n, _)| n.as_str());
-    named.into_iter().map(|(_, v)| v.clone()).collect()
+    let mut named: Vec<(String, Var)> =
+        data.iter().filter(|(n, _)| model.trains(n, stage)).map(|(n, v)| (n.clone(), v.clone())).collect();
+    named.sort_by(|a, b| a.0.cmp(&b.0));
+    named
 }
 
 /// The commit of the working tree, or "unknown" outside a git checkout.
@@ -165,11 +182,14 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
     };
     if resume {
         let previous = checkpoint::read_checkpoint(out)?;
-        if previous.model != state.model || previous.provenance.data_hash != hash {
-            return Err(Error::Invalid(format!("--resume: {} was trained with another configuration or data", out.display())));
+        if previous.model != state.model || previous.provenance.data_hash != hash || !cfg.continues(&previous.training) {
+            return Err(Error::Invalid(format!(
+                "cannot resume {}: it was trained with another configuration or other data",
+                out.display()
+            )));
         }
         varmap.load(out.join(WEIGHTS))?;
-        state = previous;
+        state = Checkpoint { training: cfg.clone(), ..previous };
     } else {
         seed_weights(&varmap, cfg.seed)?;
     }
@@ -182,16 +202,16 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
             std::cmp::Ordering::Equal => state.progress.epochs_done,
             std::cmp::Ordering::Greater => epochs,
         };
-        let vars = stage_vars(&model, &varmap, stage);
-        let params = ParamsAdamW {
-            lr: cfg.learning_rate * cfg.decay.powi(done as i32),
-            weight_decay: cfg.weight_decay,
-            ..Default::default()
-        };
-        let mut opt = AdamW::new(vars.clone(), params)?;
+        let named = stage_vars(&model, &varmap, stage);
+        let vars: Vec<Var> = named.iter().map(|(_, v)| v.clone()).collect();
+        let mut opt = AdamW::new(named, Params { weight_decay: cfg.weight_decay, ..Params::default() })?;
+        if done > 0 && done < epochs {
+            // Mid-stage: the moments carry on from where the run stopped.
+            opt.load(&out.join(OPTIMIZER))?;
+        }
         for epoch in done..epochs {
+            opt.params.lr = cfg.rate_of_epoch(epoch);
             let loss = run_epoch(&model, set, &train, cfg, stage, epoch, &vars, &mut opt)?;
-            opt.set_learning_rate(opt.learning_rate() * cfg.decay);
             let mut log = EpochLog { stage, epoch, train_loss: loss, val_min_ade: None, val_min_fde: None, val_miss_rate: None };
             if stage == 2 {
                 validate(&model, set, cfg, &mut log)?;
@@ -204,6 +224,7 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
             state.history.push(log);
             state.progress = Progress { stage, epochs_done: epoch + 1, seconds: started.elapsed().as_secs_f64() };
             checkpoint::save_weights(&varmap, out)?;
+            opt.save(&out.join(OPTIMIZER))?;
             write_checkpoint(out, &state)?;
         }
         if state.progress.stage <= stage {
@@ -290,8 +311,9 @@ pub fn epoch_seconds(set: &SampleSet, cfg: &TrainConfig, timed: usize) -> Result
     seed_weights(&varmap, cfg.seed)?;
     let mut seconds = [0.0; 2];
     for (stage, out) in [1u8, 2].into_iter().zip(&mut seconds) {
-        let vars = stage_vars(&model, &varmap, stage);
-        let mut opt = AdamW::new(vars.clone(), ParamsAdamW { lr: cfg.learning_rate, ..Default::default() })?;
+        let named = stage_vars(&model, &varmap, stage);
+        let vars: Vec<Var> = named.iter().map(|(_, v)| v.clone()).collect();
+        let mut opt = AdamW::new(named, Params { lr: cfg.learning_rate, ..Params::default() })?;
         let (mut rng, batches) = epoch_batches(&train, cfg, stage, 0);
         let n = timed.clamp(1, batches.len().max(1));
         let t = Instant::now();
