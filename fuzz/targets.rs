@@ -66,7 +66,8 @@ pub fn cache_reader(data: &[u8]) {
 
 /// A body posted to `POST /predict`, decoded, checked and made the model's sample.
 pub fn posted_scene(data: &[u8]) {
-    use parkdiffusion::api::dto::{PostedScene, decode};
+    use parkdiffusion::api::body::decode;
+    use parkdiffusion::api::dto::PostedScene;
     let cfg = parkdiffusion::sample::SampleConfig::default();
     let Ok(scene) = decode::<PostedScene>(data) else { return };
     let Ok((recording, _, ego)) = parkdiffusion::api::posted::recording_of(&scene, cfg.history, cfg.dt, cfg.piece_length) else {

@@ -46,11 +46,18 @@ pub fn read_file(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).map_err(|e| Error::io(path, e))
 }
 
-/// Reads a JSON file into `T`, naming the file, line and column of any error.
+/// Reads a JSON file into `T`, naming the file, field, line and column of any error.
 pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
-    let bytes = read_file(path)?;
-    serde_json::from_slice(&bytes)
-        .map_err(|e| Error::format(path, format!("line {} column {}", e.line(), e.column()), e.to_string()))
+    parse_json(path, &read_file(path)?)
+}
+
+/// Decodes the JSON `bytes` of file `path` as `T`, naming the field, line and column of any error.
+pub fn parse_json<T: serde::de::DeserializeOwned>(path: &Path, bytes: &[u8]) -> Result<T> {
+    crate::plain_json::decode(bytes).map_err(|f| {
+        let position = format!("line {} column {}", f.error.line(), f.error.column());
+        let at = if f.field == "." { position } else { format!("field `{}`, {position}", f.field) };
+        Error::format(path, at, f.words())
+    })
 }
 
 /// Creates a file for buffered writing, naming it on failure.

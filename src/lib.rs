@@ -12,6 +12,7 @@ pub mod formats;
 pub mod lot;
 pub mod model;
 pub mod model_report;
+pub mod plain_json;
 pub mod predict;
 pub mod progress;
 pub mod sample;

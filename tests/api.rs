@@ -29,6 +29,10 @@ async fn expect_error(
     let message = v["message"].as_str().unwrap();
     assert!(message.contains(needle), "{uri}: `{message}` does not name `{needle}`");
     assert!(!message.contains("panicked") && !message.contains("backtrace"), "{message}");
+    // In the words of JSON, not of the Rust types behind it.
+    for internal in ["struct ", "usize", "u64", "f64", "sequence", "PostedState", "PostedAgent"] {
+        assert!(!message.contains(internal), "{uri}: `{message}` speaks of `{internal}`");
+    }
 }
 
 #[tokio::test]
@@ -196,6 +200,9 @@ async fn predicting_a_posted_scene() {
         (with(&|v| v["ego"] = json!(3)), "invalid_field", "Undefined"),
         (with(&|v| v["agents"][1]["size"] = json!([1.0, 2.0, 3.0])), "invalid_field", "agents[1].size"),
         (with(&|v| v["agents"][1]["size"] = json!([1.0])), "invalid_field", "agents[1].size"),
+        (with(&|v| v["agents"][1]["history"][0] = json!([1.0, 2.0])), "invalid_field", "agents[1].history[0]: 2 elements"),
+        (with(&|v| v["ego"] = json!(-1)), "invalid_field", "ego: the number -1 is out of range"),
+        (with(&|v| v["agents"] = json!("all")), "invalid_field", "expected an array"),
         (with(&|v| v["agents"][1]["history"][0]["x"] = json!(2000.0)), "too_large", "agents[1].history[0]"),
         // A map that would cut into too many pieces: 256 lines zigzagging 900 m each way.
         (

@@ -2,9 +2,10 @@
 //! order sent), the scenes that ask for the same model and settings run through the model in one
 //! batch (far above one scene at a time in throughput).
 
+use super::body::json_body;
 use super::dto::{PostedScene, Prediction};
 use super::error::{ApiError, ApiResult, ErrorKind};
-use super::predict::{Prepared, answer, json_body, map_set, prepare_scene};
+use super::predict::{Prepared, answer, map_set, prepare_scene};
 use super::{AppState, ServedModel};
 use crate::model::predictor::ModelPredictor;
 use axum::Json;
@@ -169,7 +170,7 @@ fn conforms(scene: &PostedScene) -> Result<(), String> {
 /// The body decoded as a list of scenes (a scene of the wrong shape fails the request, as the
 /// schema says), each then checked and made a sample on its own (its errors name `scenes[i]`).
 fn prepare_all(state: &AppState, bytes: &[u8]) -> ApiResult<Vec<ApiResult<Prepared>>> {
-    let request: BatchRequest = super::dto::decode(bytes)?;
+    let request: BatchRequest = super::body::decode(bytes)?;
     if request.scenes.is_empty() || request.scenes.len() > MAX_BATCH {
         let kind = if request.scenes.is_empty() { ErrorKind::InvalidField } else { ErrorKind::TooLarge };
         return Err(ApiError::new(kind, format!("scenes: {} scenes, 1 to {MAX_BATCH} are taken", request.scenes.len())));

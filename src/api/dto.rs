@@ -2,7 +2,6 @@
 //! small boundary between HTTP and the model. Coordinates say their frame; times are seconds,
 //! distances metres, angles radians.
 
-use super::error::{ApiError, ApiResult, ErrorKind};
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
@@ -374,26 +373,4 @@ pub struct EvaluationJob {
     #[schema(value_type = Option<Object>)]
     pub result: Option<serde_json::Value>,
     pub error: Option<String>,
-}
-
-/// A JSON body decoded as `T`: `malformed_json` (400) when it is not JSON, `invalid_field` (422,
-/// naming the field's path) when it is JSON of another shape.
-pub fn decode<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> ApiResult<T> {
-    let malformed = |e: serde_json::Error| ApiError::new(ErrorKind::MalformedJson, format!("the body is not JSON: {e}"));
-    let mut de = serde_json::Deserializer::from_slice(bytes);
-    let value = serde_path_to_error::deserialize(&mut de).map_err(|e| {
-        let path = e.path().to_string();
-        let inner = e.into_inner();
-        // serde_json calls an array with too many elements a syntax error; it is JSON of another
-        // shape, like one with too few.
-        let shape = inner.classify() == serde_json::error::Category::Data
-            || serde_json::from_slice::<serde::de::IgnoredAny>(bytes).is_ok();
-        match (shape, path.as_str()) {
-            (true, ".") => ApiError::invalid(inner.to_string()),
-            (true, _) => ApiError::invalid(format!("{path}: not of the expected shape ({inner})")),
-            (false, _) => malformed(inner),
-        }
-    })?;
-    de.end().map_err(malformed)?;
-    Ok(value)
 }

@@ -3,7 +3,7 @@
 //! "internal error".
 
 use axum::Json;
-use axum::extract::rejection::{BytesRejection, JsonRejection, PathRejection, QueryRejection};
+use axum::extract::rejection::{BytesRejection, PathRejection, QueryRejection};
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
@@ -112,29 +112,30 @@ impl From<BytesRejection> for ApiError {
     }
 }
 
-impl From<JsonRejection> for ApiError {
-    fn from(r: JsonRejection) -> ApiError {
-        if let JsonRejection::BytesRejection(b) = r {
-            return b.into();
-        }
-        match r.status() {
-            StatusCode::PAYLOAD_TOO_LARGE => ApiError::new(ErrorKind::PayloadTooLarge, "the body is over the body limit"),
-            // axum names the failing field (with its path) in the body text.
-            StatusCode::UNPROCESSABLE_ENTITY => ApiError::new(ErrorKind::InvalidField, r.body_text()),
-            _ => ApiError::new(ErrorKind::MalformedJson, r.body_text()),
-        }
-    }
-}
-
 impl From<PathRejection> for ApiError {
     fn from(r: PathRejection) -> ApiError {
-        ApiError::invalid(format!("path: {}", r.body_text()))
+        use axum::extract::path::ErrorKind as Path;
+        let PathRejection::FailedToDeserializePathParams(e) = &r else {
+            return ApiError::invalid(format!("path: {}", r.body_text()));
+        };
+        let words = match e.kind() {
+            Path::ParseErrorAtKey { value, expected_type, .. }
+            | Path::ParseErrorAtIndex { value, expected_type, .. }
+            | Path::ParseError { value, expected_type } => {
+                format!("\"{value}\" is not {}", crate::plain_json::wanted(expected_type))
+            }
+            Path::DeserializeError { message, .. } | Path::Message(message) => crate::plain_json::rephrase(message),
+            _ => e.body_text(),
+        };
+        ApiError::invalid(format!("path: {words}"))
     }
 }
 
 impl From<QueryRejection> for ApiError {
     fn from(r: QueryRejection) -> ApiError {
-        ApiError::invalid(format!("query: {}", r.body_text()))
+        let text = r.body_text();
+        let message = text.strip_prefix("Failed to deserialize query string: ").unwrap_or(&text);
+        ApiError::invalid(format!("query: {}", crate::plain_json::rephrase(message)))
     }
 }
 

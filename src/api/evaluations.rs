@@ -3,6 +3,7 @@
 //! and result are polled, and it can be cancelled. Finished jobs are kept for [`KEEP`] and at
 //! most [`MAX_FINISHED`] of them.
 
+use super::body::JsonBody;
 use super::dto::{EvaluationJob, EvaluationRequest, JobState, PredictorName};
 use super::error::{ApiError, ApiResult, ErrorKind};
 use super::{AppState, ServedModel};
@@ -13,7 +14,7 @@ use crate::model::predictor::ModelPredictor;
 use crate::predict::Predictor;
 use crate::sample::SplitName;
 use axum::Json;
-use axum::extract::rejection::{JsonRejection, PathRejection};
+use axum::extract::rejection::PathRejection;
 use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use std::collections::VecDeque;
@@ -123,9 +124,9 @@ fn predictor<'a>(name: PredictorName, model: &'a ServedModel, hide: f64) -> Box<
     ))]
 async fn start_evaluation(
     State(state): State<AppState>,
-    body: Result<Json<EvaluationRequest>, JsonRejection>,
+    body: Result<JsonBody<EvaluationRequest>, ApiError>,
 ) -> ApiResult<(StatusCode, Json<EvaluationJob>)> {
-    let Json(request) = body?;
+    let JsonBody(request) = body?;
     let d = state.dataset(&request.dataset)?;
     let model = state.model(Some(&d.model))?;
     let split = match request.split.as_deref().unwrap_or("val") {

@@ -5,6 +5,7 @@
 //! Prometheus metrics. The API reaches the model only through the predictor and the worker.
 
 pub mod batch;
+pub mod body;
 pub mod catalog;
 pub mod datasets;
 pub mod dto;

@@ -2,9 +2,10 @@
 //! run the model through the shared predictor on the worker and answer, per agent, K trajectories
 //! with probabilities, most probable first.
 
+use super::body::{JsonBody, json_body};
 use super::datasets::{placer, sample_of};
 use super::dto::{AgentModes, Frame, Mode, PostedScene, PredictOptions, Prediction, Skipped};
-use super::error::{ApiError, ApiResult, ErrorKind};
+use super::error::{ApiError, ApiResult};
 use super::{AppState, ServedModel};
 use crate::model::predictor::ModelPredictor;
 use crate::predict::{AgentPrediction, Predictor};
@@ -12,9 +13,9 @@ use crate::sample::{EgoFrame, RecordingMap, Sample, SampleConfig, SampleSet, Spl
 use crate::scene::{AgentType, Class};
 use axum::Json;
 use axum::body::Bytes;
-use axum::extract::rejection::{BytesRejection, JsonRejection, PathRejection};
+use axum::extract::rejection::{BytesRejection, PathRejection};
 use axum::extract::{Path, State};
-use axum::http::{HeaderMap, header};
+use axum::http::HeaderMap;
 use std::sync::Arc;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -130,9 +131,9 @@ pub(crate) fn agent_modes(id: String, agent_type: AgentType, p: &AgentPrediction
 async fn predict_scene(
     State(state): State<AppState>,
     path: Result<Path<(String, usize)>, PathRejection>,
-    body: Result<Json<PredictOptions>, JsonRejection>,
+    body: Result<JsonBody<PredictOptions>, ApiError>,
 ) -> ApiResult<Json<Prediction>> {
-    let (Path((dataset, id)), Json(options)) = (path?, body?);
+    let (Path((dataset, id)), JsonBody(options)) = (path?, body?);
     let d = state.dataset(&dataset)?;
     let model = state.model(Some(&d.model))?;
     let s = settings(&model, &options, "body")?;
@@ -166,19 +167,9 @@ async fn predict_posted(
     let bytes = json_body(&headers, body)?;
     let worker_state = state.clone();
     // Decoding, checking and cutting the map run off the async threads, inside the timeout.
-    let p = state.worker().prepare(move || prepare_scene(&worker_state, super::dto::decode(&bytes)?)).await??;
+    let p = state.worker().prepare(move || prepare_scene(&worker_state, super::body::decode(&bytes)?)).await??;
     let set = Arc::new(map_set(&p.model.model.config.sample, vec![p.map]));
     run(&state, p.model, set, p.sample, p.settings, p.ids, p.skipped).await
-}
-
-/// The body of a request that must be JSON.
-pub(crate) fn json_body(headers: &HeaderMap, body: Result<Bytes, BytesRejection>) -> ApiResult<Bytes> {
-    let bytes = body?;
-    let json = headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).is_some_and(|v| v.starts_with("application/json"));
-    if !json {
-        return Err(ApiError::new(ErrorKind::MalformedJson, "expected a body with Content-Type: application/json"));
-    }
-    Ok(bytes)
 }
 
 /// A posted scene made the model's input: its sample and map, its agents' ids and the agents

@@ -58,9 +58,7 @@ pub struct EpochLog {
 
 pub fn read_checkpoint(dir: &Path) -> Result<Checkpoint> {
     let path = dir.join(CONFIG);
-    let text = crate::error::read_file(&path)?;
-    let checkpoint: Checkpoint = serde_json::from_slice(&text)
-        .map_err(|e| Error::format(&path, format!("line {} column {}", e.line(), e.column()), e.to_string()))?;
+    let checkpoint: Checkpoint = crate::error::read_json(&path)?;
     checkpoint.model.architecture.check().map_err(|e| Error::format(&path, "model.architecture", e.to_string()))?;
     Ok(checkpoint)
 }

@@ -16,7 +16,9 @@ fn every_corpus_input_is_answered_without_a_panic() {
         inputs.sort_by_key(|e| e.path());
         assert!(!inputs.is_empty(), "{name} has no seed");
         for input in inputs {
-            target(&std::fs::read(input.path()).unwrap());
+            // A fuzzer running beside the tests replaces its corpus files as it goes.
+            let Ok(bytes) = std::fs::read(input.path()) else { continue };
+            target(&bytes);
         }
     }
 }
@@ -49,7 +51,7 @@ fn the_seeds_are_read_whole() {
     }
     let read = parkdiffusion::formats::ind::read_recording(&dir, "00", Some(&osm));
     assert!(read.is_ok(), "{:?}", read.err());
-    let scene: parkdiffusion::api::dto::PostedScene = parkdiffusion::api::dto::decode(&seed("posted_scene")).unwrap();
+    let scene: parkdiffusion::api::dto::PostedScene = parkdiffusion::api::body::decode(&seed("posted_scene")).unwrap();
     assert!(parkdiffusion::api::posted::recording_of(&scene, 10, 0.4, 6.0).is_ok());
     std::fs::remove_dir_all(dir).unwrap();
 }

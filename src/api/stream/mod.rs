@@ -147,7 +147,7 @@ async fn run(socket: WebSocket, state: AppState, model: Arc<ServedModel>, s: Set
                     Ok(Some(Ok(Message::Binary(_)))) => Vec::new(),
                     Ok(Some(Ok(_))) => continue,
                 };
-                match super::dto::decode::<ClientMessage>(&bytes) {
+                match super::body::decode::<ClientMessage>(&bytes) {
                     Err(e) => incoming.push(refused(None, e)),
                     Ok(ClientMessage::Map { polylines }) => {
                         if let Err(e) = session.set_map(&polylines) {

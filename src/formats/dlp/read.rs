@@ -27,12 +27,7 @@ fn json_error(path: &Path, e: serde_json::Error) -> Error {
 
 /// Parses one JSON object (the scene file), naming the field of any error.
 fn parse<T: DeserializeOwned>(path: &Path) -> Result<T> {
-    let bytes = crate::error::read_file(path)?;
-    let mut de = serde_json::Deserializer::from_slice(&bytes);
-    serde_path_to_error::deserialize(&mut de).map_err(|e| match e.inner().classify() {
-        serde_json::error::Category::Data => Error::format(path, "the scene", format!("field `{}`: {}", e.path(), e.inner())),
-        _ => json_error(path, e.into_inner()),
-    })
+    crate::error::read_json(path)
 }
 
 /// Parses an object of records keyed by token; an error names the token and the field.
@@ -41,11 +36,9 @@ fn parse_keyed<T: DeserializeOwned>(path: &Path) -> Result<HashMap<String, T>> {
     let raw: HashMap<String, &serde_json::value::RawValue> = serde_json::from_slice(&bytes).map_err(|e| json_error(path, e))?;
     raw.into_iter()
         .map(|(token, value)| {
-            let mut de = serde_json::Deserializer::from_str(value.get());
-            match serde_path_to_error::deserialize(&mut de) {
-                Ok(rec) => Ok((token, rec)),
-                Err(e) => Err(Error::format(path, format!("token {token}"), format!("field `{}`: {}", e.path(), e.inner()))),
-            }
+            crate::plain_json::decode(value.get().as_bytes())
+                .map(|rec| (token.clone(), rec))
+                .map_err(|f| Error::format(path, format!("token {token}"), format!("field `{}`: {}", f.field, f.words())))
         })
         .collect()
 }
