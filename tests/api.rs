@@ -557,3 +557,103 @@ async fn half_sent_requests_are_closed_and_shutdown_has_a_deadline() {
     assert!(started.elapsed() < Duration::from_secs(2), "shutdown took {:?}", started.elapsed());
     drop((idle, held));
 }
+
+/// A stored scene posted back in world coordinates — its agents' states as the recording holds
+/// them, the map's polylines near the ego with their outlines closed — gets the modes that
+/// predicting it by id gives: the posted path and the stored one make the same model input.
+#[tokio::test]
+async fn a_stored_scene_posted_back_predicts_the_same() {
+    use parkdiffusion::scene::geometry::point_polyline_distance;
+    use parkdiffusion::scene::{Constraint, Track};
+    let state = ready_state(ServerConfig::default());
+    let (_, dataset) = loaded();
+    let cfg = &dataset.set.config;
+    // A scene with several agents, each seen without a gap since it appeared.
+    let contiguous = |t: &Track, frames: &[usize]| {
+        let seen: Vec<bool> = frames.iter().map(|&f| t.state_at(f).is_some()).collect();
+        seen.iter().skip_while(|s| !**s).all(|s| *s)
+    };
+    let recordings = common::served::recordings();
+    let (id, sample) = dataset
+        .set
+        .samples
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.agents.len() >= 4)
+        .find(|(_, s)| {
+            let rec = &recordings[s.recording as usize];
+            let step = parkdiffusion::sample::frame_step(rec, cfg.dt).unwrap();
+            let frames: Vec<usize> = (0..cfg.history).map(|k| s.frame as usize - (cfg.history - 1 - k) * step).collect();
+            s.agents.iter().all(|a| contiguous(&rec.tracks[a.track as usize], &frames))
+        })
+        .expect("a scene of four agents or more");
+    let rec = &recordings[sample.recording as usize];
+    assert_eq!(rec.name, dataset.set.recordings[sample.recording as usize].name);
+    let step = parkdiffusion::sample::frame_step(rec, cfg.dt).unwrap();
+    let t0 = sample.frame as usize;
+
+    let agents: Vec<Value> = sample
+        .agents
+        .iter()
+        .map(|a| {
+            let track = &rec.tracks[a.track as usize];
+            let history: Vec<Value> = (0..cfg.history)
+                .map(|k| t0 - (cfg.history - 1 - k) * step)
+                .filter_map(|f| track.state_at(f).map(|s| (f, s)))
+                .map(|(f, s)| {
+                    // Where the state a step before is recorded, the stored input takes the change
+                    // of velocity from it: posted as this state's acceleration, in its own axes.
+                    let accel = match f.checked_sub(step).and_then(|g| track.state_at(g)) {
+                        Some(p) => {
+                            let v = |h: f64, speed: f64| [speed * h.cos(), speed * h.sin()];
+                            let (now, before) = (v(s.heading, s.speed), v(p.heading, p.speed));
+                            let world = [(now[0] - before[0]) / cfg.dt, (now[1] - before[1]) / cfg.dt];
+                            let (sn, cs) = s.heading.sin_cos();
+                            [-world[0] * sn + world[1] * cs, world[0] * cs + world[1] * sn]
+                        }
+                        None => s.accel,
+                    };
+                    json!({"x": s.x, "y": s.y, "heading": s.heading, "speed": s.speed, "acceleration": accel})
+                })
+                .collect();
+            json!({"id": a.track.to_string(), "agent_type": track.agent_type.name(), "size": track.size, "history": history})
+        })
+        .collect();
+    let ego = rec.tracks[sample.agents[0].track as usize].state_at(t0).unwrap();
+    let polylines: Vec<Value> = rec
+        .map
+        .polylines
+        .iter()
+        .filter(|p| point_polyline_distance([ego.x, ego.y], &p.points, p.closed) <= cfg.radius + 1.0)
+        .map(|p| {
+            let kind = if p.constraint == Constraint::Hard { "hard" } else { "soft" };
+            json!({"kind": kind, "closed": p.closed, "points": p.points})
+        })
+        .collect();
+    assert!(polylines.iter().any(|p| p["closed"] == true), "the scene holds an outline");
+    let k = 3;
+    let posted = json!({"agents": agents, "ego": 0, "polylines": polylines, "options": {"modes": k}});
+    let (s, by_post) = json_of(&state, "POST", "/api/v1/predict", Some(&posted.to_string())).await;
+    assert_eq!(s, StatusCode::OK, "{by_post}");
+    let url = format!("/api/v1/datasets/sim/scenes/{id}/predict");
+    let (s, by_id) = json_of(&state, "POST", &url, Some(&json!({"modes": k}).to_string())).await;
+    assert_eq!(s, StatusCode::OK, "{by_id}");
+
+    let (stored, again) = (by_id["agents"].as_array().unwrap(), by_post["agents"].as_array().unwrap());
+    assert_eq!(stored.len(), sample.agents.len());
+    assert_eq!(again.len(), stored.len(), "{}", by_post["skipped"]);
+    let mut largest = 0.0f64;
+    for (a, b) in stored.iter().zip(again) {
+        assert_eq!(a["id"], b["id"]);
+        for (ma, mb) in a["modes"].as_array().unwrap().iter().zip(b["modes"].as_array().unwrap()) {
+            let pa = ma["probability"].as_f64().unwrap();
+            assert!((pa - mb["probability"].as_f64().unwrap()).abs() < 1e-4, "{a} {b}");
+            for (p, q) in ma["points"].as_array().unwrap().iter().zip(mb["points"].as_array().unwrap()) {
+                for c in 0..2 {
+                    largest = largest.max((p[c].as_f64().unwrap() - q[c].as_f64().unwrap()).abs());
+                }
+            }
+        }
+    }
+    assert!(largest < 1e-3, "the posted scene's modes are {largest} m from the stored scene's");
+}

@@ -221,6 +221,10 @@ pub struct PostedState {
     pub heading: Option<f64>,
     /// Metres per second, signed; from the motion when left out.
     pub speed: Option<f64>,
+    /// [lateral, longitudinal] m/s² in the agent's own axes, as DLP files record it (0 when left
+    /// out). The model reads it only for an agent's first posted state: later ones take the
+    /// change of velocity from the state before.
+    pub acceleration: Option<[f64; 2]>,
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize, ToSchema)]

@@ -19,6 +19,17 @@ fn default_size(t: AgentType) -> [f64; 2] {
     }
 }
 
+/// m/s²: far above what any road user does (μg is about 9), far below what would upset the model.
+const MAX_ACCELERATION: f64 = 100.0;
+
+fn bounded(v: f64, limit: f64, field: &str) -> ApiResult<f64> {
+    if v.is_finite() && v.abs() <= limit {
+        Ok(v)
+    } else {
+        Err(ApiError::invalid(format!("{field}: {v} is not within ±{limit}")))
+    }
+}
+
 fn finite(v: f64, field: &str) -> ApiResult<f64> {
     if v.is_finite() && v.abs() <= 1e7 {
         Ok(v)
@@ -119,7 +130,13 @@ fn track_of(a: &PostedAgent, field: &str, centre: [f64; 2], history: usize, dt: 
         let speed = s.speed.map(|v| finite(v, &format!("{at}.speed"))).transpose()?;
         given.push((heading, speed));
     }
-    let states = crate::scene::states_from_positions(&points, &given, dt);
+    let mut states = crate::scene::states_from_positions(&points, &given, dt);
+    for (k, (state, posted)) in states.iter_mut().zip(&a.history).enumerate() {
+        if let Some([lat, lon]) = posted.acceleration {
+            let at = format!("{field}.history[{k}].acceleration");
+            state.accel = [bounded(lat, MAX_ACCELERATION, &at)?, bounded(lon, MAX_ACCELERATION, &at)?];
+        }
+    }
     Ok(Track { agent_type, size, first_frame: history - states.len(), states })
 }
 

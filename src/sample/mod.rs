@@ -12,7 +12,7 @@ mod padded;
 mod polylines;
 mod split;
 
-pub use build::{BuildStats, build_recording, build_set, scene_sample, scene_sample_with};
+pub use build::{BuildStats, build_recording, build_set, frame_step, scene_sample, scene_sample_with};
 pub use cache::{content_hash_of, read_cache, read_cache_split, write_cache};
 pub use features::{FEATURES, agent_features};
 pub use frame::EgoFrame;

@@ -9,6 +9,7 @@ use parkdiffusion::api::catalog::served_model;
 use parkdiffusion::api::{AppState, Dataset, Loaded, ServedModel, ServerConfig, app};
 use parkdiffusion::data::Source;
 use parkdiffusion::sample::{SampleConfig, Split, build_set};
+use parkdiffusion::scene::Recording;
 use parkdiffusion::sim::{SimConfig, simulate_recording};
 use parkdiffusion::train::train;
 use serde_json::Value;
@@ -21,17 +22,25 @@ pub fn model_dir() -> PathBuf {
     std::env::temp_dir().join(format!("pd-served-{}", std::process::id()))
 }
 
+/// The served dataset's recordings.
+pub fn recordings() -> &'static [Recording] {
+    static ONCE: OnceLock<Vec<Recording>> = OnceLock::new();
+    ONCE.get_or_init(|| {
+        let cfg = SimConfig { recordings: 2, minutes: 0.5, warmup_s: 90.0, ..SimConfig::default() };
+        (0..2).map(|i| simulate_recording(&cfg, i).0).collect()
+    })
+}
+
 pub fn loaded() -> &'static (Arc<ServedModel>, Arc<Dataset>) {
     static ONCE: OnceLock<(Arc<ServedModel>, Arc<Dataset>)> = OnceLock::new();
     ONCE.get_or_init(|| {
-        let cfg = SimConfig { recordings: 2, minutes: 0.5, warmup_s: 90.0, ..SimConfig::default() };
-        let recs: Vec<_> = (0..2).map(|i| simulate_recording(&cfg, i).0).collect();
+        let recs = recordings();
         let data = model_dir().join("dlp");
-        for r in &recs {
+        for r in recs {
             parkdiffusion::formats::dlp::write_recording(&data, r).unwrap();
         }
         let names: Vec<String> = recs.iter().map(|r| r.name.clone()).collect();
-        let set = build_set(&recs, &SampleConfig::default(), Split::by_tenths(&names)).unwrap().0;
+        let set = build_set(recs, &SampleConfig::default(), Split::by_tenths(&names)).unwrap().0;
         let dir = model_dir().join("model");
         train(&set, "hash", &super::tiny_training(), &dir, false).unwrap();
         let mut served = served_model("tiny".into(), &dir).unwrap();

@@ -242,7 +242,7 @@ fn state_at(states: &VecDeque<Seen>, at: f64, dt: f64) -> Option<PostedState> {
     let after = states.iter().position(|s| s.time >= at - SAME)?;
     let b = states[after];
     if (b.time - at).abs() <= SAME {
-        return Some(PostedState { x: b.x, y: b.y, heading: b.heading, speed: b.speed });
+        return Some(PostedState { x: b.x, y: b.y, heading: b.heading, speed: b.speed, acceleration: None });
     }
     let a = states[after.checked_sub(1)?];
     if b.time - a.time > 2.0 * dt {
@@ -255,5 +255,5 @@ fn state_at(states: &VecDeque<Seen>, at: f64, dt: f64) -> Option<PostedState> {
         _ => None,
     };
     let speed = a.speed.zip(b.speed).map(|(p, q)| mix(p, q));
-    Some(PostedState { x: mix(a.x, b.x), y: mix(a.y, b.y), heading, speed })
+    Some(PostedState { x: mix(a.x, b.x), y: mix(a.y, b.y), heading, speed, acceleration: None })
 }

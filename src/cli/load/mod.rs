@@ -90,7 +90,7 @@ struct Figures {
 }
 
 fn state(x: f64, y: f64, heading: Option<f64>, speed: Option<f64>) -> PostedState {
-    PostedState { x, y, heading, speed }
+    PostedState { x, y, heading, speed, acceleration: None }
 }
 
 /// The scene of `sample` as a client posts it: world coordinates, the known history states.
