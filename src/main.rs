@@ -5,6 +5,11 @@ mod cli;
 
 use clap::Parser;
 
+/// The model allocates and frees many tensors of a few hundred kilobytes per prediction; glibc
+/// maps and unmaps each from the kernel (a page fault per page), mimalloc reuses them.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     // Small matmuls run faster on one thread (measured with `bench`): candle's matmuls read
     // RAYON_NUM_THREADS, so it is set to 1 while rayon's own pool keeps every core for the
