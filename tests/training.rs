@@ -188,3 +188,59 @@ fn stage_two_never_changes_the_denoiser_or_its_own_context() {
     }
     std::fs::remove_dir_all(base).ok();
 }
+
+/// A kill at any point of a save leaves the last committed checkpoint: before `config.json` is
+/// replaced, the previous one (its staged files dropped); after, the new one (its staged files
+/// renamed into place). Either way the run resumes to the weights of a run without a break. Each
+/// kill is made by leaving the files as the save's steps would have left them.
+#[test]
+fn a_kill_while_saving_leaves_the_last_committed_checkpoint() {
+    use parkdiffusion::train::checkpoint::{load_model, recover};
+    let set = samples();
+    let base = std::env::temp_dir().join(format!("pd-kill-{}", std::process::id()));
+    let full = TrainConfig { initializer_epochs: 3, ..tiny_training() };
+    let whole = base.join("whole");
+    train(&set, "hash", &full, &whole, false).unwrap();
+    let (one, two) = (base.join("one"), base.join("two"));
+    train(&set, "hash", &TrainConfig { initializer_epochs: 1, ..full.clone() }, &one, false).unwrap();
+    train(&set, "hash", &TrainConfig { initializer_epochs: 2, ..full.clone() }, &two, false).unwrap();
+    let read = |p: std::path::PathBuf| std::fs::read(p).unwrap();
+    let files = ["model.safetensors", "optimizer.safetensors"];
+    // The save of epoch 2 over the checkpoint of epoch 1, killed after `stage` or after `commit`.
+    let killed = |name: &str, committed: bool| {
+        let dir = base.join(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        for f in files.into_iter().chain(["config.json"]) {
+            std::fs::copy(one.join(f), dir.join(f)).unwrap();
+        }
+        for f in files {
+            std::fs::copy(two.join(f), dir.join(format!("{f}.partial"))).unwrap();
+        }
+        if committed {
+            std::fs::copy(two.join("config.json"), dir.join("config.json")).unwrap();
+        }
+        dir
+    };
+    for (name, committed, expected) in [("staged", false, &one), ("committed", true, &two)] {
+        let dir = killed(name, committed);
+        load_model(&dir).unwrap();
+        for f in files {
+            assert_eq!(read(dir.join(f)), read(expected.join(f)), "{name}: {f}");
+            assert!(!dir.join(format!("{f}.partial")).exists(), "{name}: {f}.partial is left");
+        }
+        let resumed = train(&set, "hash", &full, &dir, true).unwrap();
+        assert_eq!(resumed.history.len(), 1 + 3);
+        assert_eq!(read(dir.join("model.safetensors")), read(whole.join("model.safetensors")), "{name}");
+    }
+    // Killed half-way through writing a staged file: that file is dropped.
+    let dir = killed("cut", false);
+    let staged = read(dir.join("model.safetensors.partial"));
+    std::fs::write(dir.join("model.safetensors.partial"), &staged[..staged.len() / 2]).unwrap();
+    recover(&dir, &files).unwrap();
+    assert_eq!(read(dir.join("model.safetensors")), read(one.join("model.safetensors")));
+    // Weights that are not the ones config.json names are refused, naming the file.
+    std::fs::write(dir.join("model.safetensors"), b"not weights").unwrap();
+    let err = load_model(&dir).err().expect("damaged weights are refused").to_string();
+    assert!(err.contains("model.safetensors") && err.contains("damaged"), "{err}");
+    std::fs::remove_dir_all(base).unwrap();
+}

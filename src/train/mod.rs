@@ -19,7 +19,7 @@ use crate::seeded::SeededRng;
 use crate::{Error, Result};
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};
-use checkpoint::{Checkpoint, EpochLog, OPTIMIZER, Progress, Provenance, WEIGHTS, write_checkpoint};
+use checkpoint::{Checkpoint, EpochLog, OPTIMIZER, Progress, Provenance, WEIGHTS};
 use optimizer::{AdamW, Params};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -179,8 +179,11 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
         },
         progress: Progress { stage: 1, epochs_done: 0, seconds: 0.0 },
         history: Vec::new(),
+        files: None,
     };
     if resume {
+        // A run killed while saving goes on from its last committed checkpoint.
+        checkpoint::recover(out, &[WEIGHTS, OPTIMIZER])?;
         let previous = checkpoint::read_checkpoint(out)?;
         if previous.model != state.model || previous.provenance.data_hash != hash || !cfg.continues(&previous.training) {
             return Err(Error::Invalid(format!(
@@ -195,6 +198,7 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
     }
     let started = Instant::now() - std::time::Duration::from_secs_f64(state.progress.seconds);
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let mut last = None;
     for stage in [1u8, 2] {
         let epochs = if stage == 1 { cfg.denoiser_epochs } else { cfg.initializer_epochs };
         let done = match state.progress.stage.cmp(&stage) {
@@ -205,8 +209,8 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
         let named = stage_vars(&model, &varmap, stage);
         let vars: Vec<Var> = named.iter().map(|(_, v)| v.clone()).collect();
         let mut opt = AdamW::new(named, Params { weight_decay: cfg.weight_decay, ..Params::default() })?;
-        if done > 0 && done < epochs {
-            // Mid-stage: the moments carry on from where the run stopped.
+        if state.progress.stage == stage && done > 0 {
+            // Within a stage, the moments carry on from where the run stopped.
             opt.load(&out.join(OPTIMIZER))?;
         }
         for epoch in done..epochs {
@@ -223,17 +227,15 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
             );
             state.history.push(log);
             state.progress = Progress { stage, epochs_done: epoch + 1, seconds: started.elapsed().as_secs_f64() };
-            checkpoint::save_weights(&varmap, out)?;
-            opt.save(&out.join(OPTIMIZER))?;
-            write_checkpoint(out, &state)?;
+            checkpoint::save(out, &varmap, &opt, &mut state)?;
         }
         if state.progress.stage <= stage {
             state.progress = Progress { stage: stage + 1, epochs_done: 0, seconds: started.elapsed().as_secs_f64() };
         }
+        last = Some(opt);
     }
     state.progress = Progress { stage: 2, epochs_done: cfg.initializer_epochs, seconds: started.elapsed().as_secs_f64() };
-    checkpoint::save_weights(&varmap, out)?;
-    write_checkpoint(out, &state)?;
+    checkpoint::save(out, &varmap, last.as_ref().expect("two stages ran"), &mut state)?;
     Ok(state)
 }
 

@@ -73,7 +73,7 @@ impl AdamW {
         Ok(())
     }
 
-    /// Writes the moments and the step counter to `path` (through a temporary file).
+    /// Writes the moments and the step counter to `path`.
     pub fn save(&self, path: &Path) -> Result<()> {
         let mut tensors: HashMap<String, Tensor> = HashMap::new();
         tensors.insert(STEP.into(), Tensor::new(&[self.step as u32], &Device::Cpu)?);
@@ -81,9 +81,7 @@ impl AdamW {
             tensors.insert(format!("m.{}", s.name), s.m.as_tensor().clone());
             tensors.insert(format!("v.{}", s.name), s.v.as_tensor().clone());
         }
-        let tmp = path.with_extension("partial");
-        candle_core::safetensors::save(&tensors, &tmp).map_err(|e| Error::Invalid(format!("writing {}: {e}", tmp.display())))?;
-        std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+        candle_core::safetensors::save(&tensors, path).map_err(|e| Error::Invalid(format!("writing {}: {e}", path.display())))
     }
 
     /// Restores what [`AdamW::save`] wrote; every variable must find its two moments there.
