@@ -4,11 +4,11 @@
 //! spatio-temporal branch, a Conv1d over the steps followed by a GRU. The two are concatenated
 //! and projected to the model width: e_a.
 
-use super::blocks::{EncoderLayer, apply};
+use super::blocks::{EncoderLayer, apply, conv1d, gru, linear};
 use crate::sample::FEATURES;
 use candle_core::{Module, Result, Tensor};
-use candle_nn::rnn::{GRU, GRUConfig, RNN};
-use candle_nn::{Conv1d, Conv1dConfig, Linear, VarBuilder, conv1d, linear};
+use candle_nn::rnn::{GRU, RNN};
+use candle_nn::{Conv1d, Conv1dConfig, Linear, VarBuilder};
 
 /// Per-feature scales that bring metres, radians and m/s to unit size: (x, y, h, v, a_x, a_y) and
 /// the same relative to the ego.
@@ -32,7 +32,7 @@ impl AgentEncoder {
             project: linear(history * input, dim, vb.pp("project"))?,
             layers,
             conv: conv1d(input, dim, 3, Conv1dConfig { padding: 1, ..Default::default() }, vb.pp("conv"))?,
-            gru: candle_nn::rnn::gru(dim, dim, GRUConfig::default(), vb.pp("gru"))?,
+            gru: gru(dim, dim, vb.pp("gru"))?,
             out: linear(2 * dim, dim, vb.pp("out"))?,
             scale: Tensor::new(&SCALE, vb.device())?,
         })

@@ -1,9 +1,51 @@
-//! Building blocks shared by the model's parts: linear layers applied to any leading shape (as one
-//! 2-D matmul, which is what is fast on a CPU), a two-layer MLP, a layer norm with a backward pass,
-//! masked multi-head attention and a pre-norm transformer encoder layer (candle-nn has none).
+//! Building blocks shared by the model's parts: the layers with the way each starts, linear layers
+//! applied to any leading shape (as one 2-D matmul, which is what is fast on a CPU), a two-layer
+//! MLP, a layer norm with a backward pass, masked multi-head attention and a pre-norm transformer
+//! encoder layer (candle-nn has none).
+//!
+//! Every layer states its initialisation as a hint to the `VarBuilder`: matrices and kernels
+//! uniform in ±1/√fan-in, biases uniform in ±0.05, embeddings standard normal, layer norms 1 and 0.
+//! Training draws every weight from its hint with the run's seed (`train::init`).
 
 use candle_core::{D, Module, Result, Tensor};
-use candle_nn::{Linear, VarBuilder, linear};
+use candle_nn::rnn::{GRU, GRUConfig};
+use candle_nn::{Conv1d, Conv1dConfig, Embedding, Init, Linear, VarBuilder};
+
+/// Uniform in ±1/√`fan_in` (the bound in f32, as the weights are).
+fn matrix(fan_in: usize) -> Init {
+    let bound = (1.0 / (fan_in as f32).sqrt()) as f64;
+    Init::Uniform { lo: -bound, up: bound }
+}
+
+const BIAS: Init = Init::Uniform { lo: -0.05, up: 0.05 };
+
+pub fn linear(input: usize, output: usize, vb: VarBuilder) -> Result<Linear> {
+    let weight = vb.get_with_hints((output, input), "weight", matrix(input))?;
+    Ok(Linear::new(weight, Some(vb.get_with_hints(output, "bias", BIAS)?)))
+}
+
+pub fn linear_no_bias(input: usize, output: usize, vb: VarBuilder) -> Result<Linear> {
+    Ok(Linear::new(vb.get_with_hints((output, input), "weight", matrix(input))?, None))
+}
+
+pub fn conv1d(input: usize, output: usize, kernel: usize, cfg: Conv1dConfig, vb: VarBuilder) -> Result<Conv1d> {
+    let weight = vb.get_with_hints((output, input, kernel), "weight", matrix(input * kernel))?;
+    Ok(Conv1d::new(weight, Some(vb.get_with_hints(output, "bias", BIAS)?), cfg))
+}
+
+pub fn gru(input: usize, hidden: usize, vb: VarBuilder) -> Result<GRU> {
+    let cfg = GRUConfig {
+        w_ih_init: matrix(input),
+        w_hh_init: matrix(hidden),
+        b_ih_init: Some(BIAS),
+        b_hh_init: Some(BIAS),
+    };
+    candle_nn::rnn::gru(input, hidden, cfg, vb)
+}
+
+pub fn embedding(count: usize, dim: usize, vb: VarBuilder) -> Result<Embedding> {
+    Ok(Embedding::new(vb.get_with_hints((count, dim), "weight", Init::Randn { mean: 0.0, stdev: 1.0 })?, dim))
+}
 
 /// `layer` over the last dimension of `x`, whatever its leading dimensions.
 pub fn apply(layer: &Linear, x: &Tensor) -> Result<Tensor> {

@@ -3,9 +3,9 @@
 //! are LED's "concat-squash" linears, out = W·x ⊙ σ(G·c) + B·c, with c = [C, β, sin β, cos β]
 //! (LED conditions on β_t itself). Widths are chosen for a CPU (LED: 512/256/128).
 
-use super::blocks::apply;
+use super::blocks::{apply, linear, linear_no_bias};
 use candle_core::{D, Result, Tensor};
-use candle_nn::{Linear, VarBuilder, linear, linear_no_bias};
+use candle_nn::{Linear, VarBuilder};
 
 struct Squash {
     layer: Linear,

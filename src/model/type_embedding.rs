@@ -2,10 +2,10 @@
 //! agent's type, through an MLP, gives a scale and a shift of the features:
 //! f_c = e · (1 + γ) + β.
 
-use super::blocks::Mlp;
+use super::blocks::{Mlp, embedding};
 use crate::scene::AgentType;
 use candle_core::{D, Module, Result, Tensor};
-use candle_nn::{Embedding, VarBuilder, embedding};
+use candle_nn::{Embedding, VarBuilder};
 
 pub struct TypeEmbedding {
     table: Embedding,

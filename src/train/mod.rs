@@ -8,6 +8,7 @@
 //! from exactly.
 
 pub mod checkpoint;
+pub mod init;
 pub mod optimizer;
 
 use crate::eval::{Group, evaluate};
@@ -17,8 +18,8 @@ use crate::model::{Architecture, Config, LossWeights, ParkDiffusion};
 use crate::sample::{Sample, SampleSet, SplitName};
 use crate::seeded::SeededRng;
 use crate::{Error, Result};
-use candle_core::{DType, Device, Tensor, Var};
-use candle_nn::{VarBuilder, VarMap};
+use candle_core::{Device, Tensor, Var};
+use candle_nn::VarMap;
 use checkpoint::{Checkpoint, EpochLog, OPTIMIZER, Progress, Provenance, WEIGHTS};
 use optimizer::{AdamW, Params};
 use rand::seq::SliceRandom;
@@ -89,32 +90,6 @@ impl TrainConfig {
     }
 }
 
-/// Initialises every weight from `seed`, in name order, so that training is repeatable (candle's
-/// CPU generator cannot be seeded): matrices and kernels uniform in ±1/√fan-in, biases uniform in
-/// ±0.05, embeddings standard normal; layer-norm weights stay 1 and their biases 0.
-fn seed_weights(varmap: &VarMap, seed: u64) -> Result<()> {
-    let mut rng = SeededRng::seed_from_u64(seed);
-    let data = varmap.data().lock().expect("the variable map is not poisoned");
-    let mut names: Vec<&String> = data.keys().collect();
-    names.sort();
-    for name in names {
-        let var = &data[name];
-        let dims = var.dims().to_vec();
-        if name.contains("norm") {
-            continue;
-        }
-        let n: usize = dims.iter().product();
-        let values: Vec<f32> = if name.ends_with("table.weight") {
-            (0..n).map(|_| StandardNormal.sample(&mut rng)).collect()
-        } else {
-            let bound = if dims.len() >= 2 { 1.0 / (dims[1..].iter().product::<usize>() as f32).sqrt() } else { 0.05 };
-            (0..n).map(|_| rng.random_range(-bound..=bound)).collect()
-        };
-        var.set(&Tensor::from_vec(values, dims, &Device::Cpu)?)?;
-    }
-    Ok(())
-}
-
 /// Clips the gradients of `vars` to a global norm of `clip`; returns the norm before.
 fn clip_gradients(grads: &mut candle_core::backprop::GradStore, vars: &[Var], clip: f64) -> Result<f64> {
     let mut total = 0.0;
@@ -164,7 +139,7 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
     }
     cfg.model.check()?;
     let mut varmap = VarMap::new();
-    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+    let (vb, hints) = init::builder(&varmap, &Device::Cpu);
     let model = ParkDiffusion::new(cfg.model(set), vb)?;
     let mut state = Checkpoint {
         model: model.config.clone(),
@@ -194,7 +169,7 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
         varmap.load(out.join(WEIGHTS))?;
         state = Checkpoint { training: cfg.clone(), ..previous };
     } else {
-        seed_weights(&varmap, cfg.seed)?;
+        init::reseed(&varmap, &hints, cfg.seed)?;
     }
     let started = Instant::now() - std::time::Duration::from_secs_f64(state.progress.seconds);
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
@@ -309,8 +284,9 @@ fn run_epoch(
 pub fn epoch_seconds(set: &SampleSet, cfg: &TrainConfig, timed: usize) -> Result<[f64; 2]> {
     let train: Vec<&Sample> = set.of_split(SplitName::Train).collect();
     let varmap = VarMap::new();
-    let model = ParkDiffusion::new(cfg.model(set), VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu))?;
-    seed_weights(&varmap, cfg.seed)?;
+    let (vb, hints) = init::builder(&varmap, &Device::Cpu);
+    let model = ParkDiffusion::new(cfg.model(set), vb)?;
+    init::reseed(&varmap, &hints, cfg.seed)?;
     let mut seconds = [0.0; 2];
     for (stage, out) in [1u8, 2].into_iter().zip(&mut seconds) {
         let named = stage_vars(&model, &varmap, stage);
