@@ -99,7 +99,12 @@ async fn datasets_scenes_and_maps() {
     let rec = &d.set.recordings[0].name;
     let (s, map) = json_of(&state, "GET", &format!("/api/v1/datasets/sim/recordings/{rec}/map"), None).await;
     assert_eq!(s, StatusCode::OK);
-    assert!(map["hard_polylines"].as_array().unwrap().len() > 100);
+    let hard = map["hard_polylines"].as_array().unwrap();
+    assert!(hard.len() > 100);
+    // Parked cars are closed outlines, kept closed end to end; lane lines are cut open.
+    let closed = |lines: &[Value]| lines.iter().filter(|l| l["closed"] == true).count();
+    assert!(closed(hard) > 50, "{} closed of {}", closed(hard), hard.len());
+    assert_eq!(closed(map["soft_polylines"].as_array().unwrap()), 0);
     expect_error(&state, "GET", "/api/v1/datasets/sim/recordings/nope/map", None, StatusCode::NOT_FOUND, "not_found", "nope")
         .await;
 }

@@ -3,7 +3,8 @@
 //! a recording's whole map for drawing the lot.
 
 use super::dto::{
-    DatasetInfo, Frame, FrameQuery, Pose, RecordingInfo, RecordingMap, Scene, SceneAgent, ScenePage, SceneQuery, SceneSummary,
+    DatasetInfo, Frame, FrameQuery, MapLine, Pose, RecordingInfo, RecordingMap, Scene, SceneAgent, ScenePage, SceneQuery,
+    SceneSummary,
 };
 use super::error::{ApiError, ApiResult};
 use super::{AppState, Dataset};
@@ -187,8 +188,9 @@ async fn get_scene(
             scored: a.scored(),
         })
         .collect();
-    let lines = |c: Constraint| -> Vec<Vec<[f64; 2]>> {
-        d.set.polylines(s, c).iter().map(|l| l.iter().map(|p| place([p[0] as f64, p[1] as f64])).collect()).collect()
+    let lines = |c: Constraint| -> Vec<MapLine> {
+        let to_view = |p: &[f64; 2]| place(s.ego.to_ego(*p));
+        d.set.pieces(s, c).map(|p| MapLine { points: p.points.iter().map(to_view).collect(), closed: p.closed }).collect()
     };
     Ok(Json(Scene {
         id,
@@ -228,6 +230,8 @@ async fn get_map(
         .iter()
         .find(|r| r.name == recording)
         .ok_or_else(|| ApiError::not_found(format!("recording `{recording}` in dataset `{dataset}`")))?;
-    let lines = |c: Constraint| r.pieces.iter().filter(|p| p.constraint == c).map(|p| p.points.clone()).collect();
+    let lines = |c: Constraint| {
+        r.pieces.iter().filter(|p| p.constraint == c).map(|p| MapLine { points: p.points.clone(), closed: p.closed }).collect()
+    };
     Ok(Json(RecordingMap { recording, soft_polylines: lines(Constraint::Soft), hard_polylines: lines(Constraint::Hard) }))
 }

@@ -184,16 +184,24 @@ pub struct Scene {
     pub dt: f64,
     /// The ego first.
     pub agents: Vec<SceneAgent>,
-    pub soft_polylines: Vec<Vec<[f64; 2]>>,
-    pub hard_polylines: Vec<Vec<[f64; 2]>>,
+    pub soft_polylines: Vec<MapLine>,
+    pub hard_polylines: Vec<MapLine>,
 }
 
 /// A recording's whole map, world frame, for drawing the lot.
 #[derive(Serialize, ToSchema)]
 pub struct RecordingMap {
     pub recording: String,
-    pub soft_polylines: Vec<Vec<[f64; 2]>>,
-    pub hard_polylines: Vec<Vec<[f64; 2]>>,
+    pub soft_polylines: Vec<MapLine>,
+    pub hard_polylines: Vec<MapLine>,
+}
+
+/// One map piece as the model sees it: up to a few metres of a line, or a whole outline.
+#[derive(Serialize, ToSchema)]
+pub struct MapLine {
+    pub points: Vec<[f64; 2]>,
+    /// An outline (a parked car, a curb island): the last point joins the first.
+    pub closed: bool,
 }
 
 /// Settings of a prediction; every field may be left out.

@@ -9,7 +9,8 @@ use crate::{Error, Result};
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"PDSAMPLE";
-const VERSION: u32 = 1;
+/// 2: a piece's kind byte holds whether it is a closed outline (bit 1) beside hard (bit 0).
+const VERSION: u32 = 2;
 
 /// The body of a cache file for `set`, and its content hash.
 pub fn encode(set: &SampleSet) -> (Vec<u8>, String) {
@@ -25,7 +26,7 @@ pub fn encode(set: &SampleSet) -> (Vec<u8>, String) {
         b.extend_from_slice(r.name.as_bytes());
         put_u32(&mut b, r.pieces.len() as u32);
         for p in &r.pieces {
-            b.push((p.constraint == Constraint::Hard) as u8);
+            b.push((p.constraint == Constraint::Hard) as u8 | (p.closed as u8) << 1);
             put_u32(&mut b, p.points.len() as u32);
             p.points.iter().flatten().for_each(|v| b.extend_from_slice(&v.to_le_bytes()));
         }
@@ -180,9 +181,13 @@ pub fn read_cache_split(path: &Path, keep: SplitName) -> Result<(SampleSet, Stri
         let name = r.string()?;
         let pieces = (0..r.count(len, "pieces")?)
             .map(|_| {
-                let constraint = if r.take(1)?[0] == 1 { Constraint::Hard } else { Constraint::Soft };
+                let kind = r.take(1)?[0];
+                if kind > 3 {
+                    return Err(r.err(format!("piece kind {kind} (0 to 3)")));
+                }
+                let constraint = if kind & 1 == 1 { Constraint::Hard } else { Constraint::Soft };
                 let points = (0..r.count(len, "points")?).map(|_| Ok([r.f64()?, r.f64()?])).collect::<Result<_>>()?;
-                Ok(Piece { constraint, points })
+                Ok(Piece { constraint, closed: kind & 2 == 2, points })
             })
             .collect::<Result<_>>()?;
         recordings.push(RecordingMap { name, pieces });

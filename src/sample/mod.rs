@@ -192,9 +192,16 @@ pub struct SampleSet {
 impl SampleSet {
     /// A sample's polylines of one kind in its ego frame.
     pub fn polylines(&self, sample: &Sample, constraint: Constraint) -> Vec<Vec<[f32; 2]>> {
+        self.pieces(sample, constraint)
+            .map(|p| p.points.iter().map(|&q| sample.ego.to_ego(q).map(|v| v as f32)).collect())
+            .collect()
+    }
+
+    /// The map pieces of `constraint` that `sample` sees, nearest first (world coordinates).
+    pub fn pieces<'s>(&'s self, sample: &'s Sample, constraint: Constraint) -> impl Iterator<Item = &'s Piece> + 's {
         let ids = if constraint == Constraint::Soft { &sample.soft } else { &sample.hard };
         let pieces = &self.recordings[sample.recording as usize].pieces;
-        ids.iter().map(|&i| pieces[i as usize].points.iter().map(|&p| sample.ego.to_ego(p).map(|v| v as f32)).collect()).collect()
+        ids.iter().map(move |&i| &pieces[i as usize])
     }
 
     /// The set with the samples of one split only.

@@ -10,6 +10,8 @@ use crate::scene::{Constraint, Map};
 #[derive(Clone, Debug, PartialEq)]
 pub struct Piece {
     pub constraint: Constraint,
+    /// A whole outline: its last point joins its first.
+    pub closed: bool,
     pub points: Vec<Point>,
 }
 
@@ -18,7 +20,8 @@ pub fn pieces(map: &Map, piece_length: f64, points: usize) -> Vec<Piece> {
     let mut out = Vec::new();
     for line in &map.polylines {
         if line.closed || line.points.len() < 2 {
-            out.push(Piece { constraint: line.constraint, points: resample(&line.points, line.closed, points) });
+            let points = resample(&line.points, line.closed, points);
+            out.push(Piece { constraint: line.constraint, closed: line.closed, points });
             continue;
         }
         // Walk the line, starting a new piece whenever the current one reaches the length.
@@ -36,12 +39,12 @@ pub fn pieces(map: &Map, piece_length: f64, points: usize) -> Vec<Piece> {
                 let t = (piece_length - length) / d;
                 let cut = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
                 current.push(cut);
-                out.push(Piece { constraint: line.constraint, points: resample(&current, false, points) });
+                out.push(Piece { constraint: line.constraint, closed: false, points: resample(&current, false, points) });
                 (current, length, a) = (vec![cut], 0.0, cut);
             }
         }
         if length > 1e-6 {
-            out.push(Piece { constraint: line.constraint, points: resample(&current, false, points) });
+            out.push(Piece { constraint: line.constraint, closed: false, points: resample(&current, false, points) });
         }
     }
     out
@@ -54,7 +57,7 @@ pub fn nearest(pieces: &[Piece], constraint: Constraint, centre: Point, radius: 
         .iter()
         .enumerate()
         .filter(|(_, p)| p.constraint == constraint)
-        .map(|(i, p)| (point_polyline_distance(centre, &p.points, false), i as u32))
+        .map(|(i, p)| (point_polyline_distance(centre, &p.points, p.closed), i as u32))
         .filter(|(d, _)| *d <= radius)
         .collect();
     near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));

@@ -9,27 +9,19 @@ export function clear() {
   ctx.fillRect(0, 0, canvas.width, canvas.height);
 }
 
-// Map pieces do not say whether they were closed outlines (parked cars): a piece whose ends
-// are close compared with its length is drawn closed.
-function looksClosed(pts) {
-  let length = 0;
-  for (let i = 1; i < pts.length; i++) length += Math.hypot(pts[i][0] - pts[i - 1][0], pts[i][1] - pts[i - 1][1]);
-  const gap = Math.hypot(pts[0][0] - pts.at(-1)[0], pts[0][1] - pts.at(-1)[1]);
-  return pts.length > 3 && gap < 0.3 * length;
-}
-
-export function line(points, color, width, dash = [], outline = false) {
+export function line(points, color, width, dash = [], closed = false) {
   const pts = points.filter(Boolean);
   if (pts.length < 2) return;
   ctx.beginPath();
   pts.forEach((p, i) => { const [x, y] = toPx(p); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); });
-  if (outline && looksClosed(pts)) ctx.closePath();
+  if (closed) ctx.closePath();
   ctx.strokeStyle = color; ctx.lineWidth = width; ctx.setLineDash(dash); ctx.stroke(); ctx.setLineDash([]);
 }
 
 export function map(m) {
-  m.soft_polylines.forEach((l) => line(l, COLORS.soft, 1));
-  m.hard_polylines.forEach((l) => line(l, COLORS.hard, 1.5, [], true));
+  // Each piece says whether it is an outline (a parked car's, a curb island's).
+  m.soft_polylines.forEach((l) => line(l.points, COLORS.soft, 1, [], l.closed));
+  m.hard_polylines.forEach((l) => line(l.points, COLORS.hard, 1.5, [], l.closed));
   return m.soft_polylines.length + m.hard_polylines.length;
 }
 

@@ -113,13 +113,7 @@ fn posted(set: &SampleSet, s: &Sample) -> PostedScene {
             PostedAgent { id: Some(a.track.to_string()), agent_type: a.agent_type.name().into(), size, history }
         })
         .collect();
-    let lines = |c, kind| {
-        set.polylines(s, c).into_iter().map(move |l| PostedPolyline {
-            kind,
-            closed: false,
-            points: l.iter().map(|p| s.ego.to_world([p[0] as f64, p[1] as f64])).collect(),
-        })
-    };
+    let lines = |c, kind| set.pieces(s, c).map(move |p| PostedPolyline { kind, closed: p.closed, points: p.points.clone() });
     let mut polylines: Vec<PostedPolyline> = lines(parkdiffusion::scene::Constraint::Soft, PolylineKind::Soft).collect();
     polylines.extend(lines(parkdiffusion::scene::Constraint::Hard, PolylineKind::Hard));
     PostedScene { agents, ego: None, model: None, polylines, options: PredictOptions::default() }
