@@ -1,13 +1,13 @@
 //! The agent encoder (paper Sec. III-C, "Agent Encoder"): each agent's history, projected by a
 //! linear layer and refined by transformer encoder layers (two in the paper) attending across the agents of the
 //! sample (masked, so that agents interact and padding does not), with a residual; beside it a
-//! spatio-temporal branch, a Conv1d over the steps followed by a GRU. The two are concatenated
-//! and projected to the model width: e_a.
+//! spatio-temporal branch, a Conv1d over the steps followed by a GRU that skips the steps an
+//! agent was not seen in. The two are concatenated and projected to the model width: e_a.
 
 use super::blocks::{EncoderLayer, apply, conv1d, gru, linear};
 use crate::sample::FEATURES;
 use candle_core::{Module, Result, Tensor};
-use candle_nn::rnn::{GRU, RNN};
+use candle_nn::rnn::{GRU, GRUState, RNN};
 use candle_nn::{Conv1d, Conv1dConfig, Linear, VarBuilder};
 
 /// Per-feature scales that bring metres, radians and m/s to unit size: (x, y, h, v, a_x, a_y) and
@@ -52,9 +52,47 @@ impl AgentEncoder {
         }
         let social = (projected + refined)?;
         let steps = x.reshape((b * a, t, FEATURES + 1))?.transpose(1, 2)?.contiguous()?;
-        let local = self.conv.forward(&steps)?.relu()?.transpose(1, 2)?.contiguous()?;
-        let states = self.gru.seq(&local)?;
-        let last = states.last().expect("at least one history step").h().reshape((b, a, ()))?;
+        let last = self.temporal(&steps, &step_mask.reshape((b * a, t))?)?.reshape((b, a, ()))?;
         apply(&self.out, &Tensor::cat(&[&social, &last], 2)?)
+    }
+
+    /// The spatio-temporal branch: `steps` [n, F + 1, t] through the Conv1d, then the GRU over the
+    /// observed steps (`observed` [n, t], 1 or 0) → [n, dim].
+    fn temporal(&self, steps: &Tensor, observed: &Tensor) -> Result<Tensor> {
+        let (n, _, t) = steps.dims3()?;
+        let local = self.conv.forward(steps)?.relu()?;
+        let mut state = self.gru.zero_state(n)?;
+        for k in 0..t {
+            let next = self.gru.step(&local.narrow(2, k, 1)?.squeeze(2)?, &state)?;
+            // A padded step leaves the state as it was: the GRU reads the observed steps only, so
+            // an agent seen for 3 steps is summed up as if its history were 3 steps long.
+            let m = observed.narrow(1, k, 1)?;
+            let h = (next.h.broadcast_mul(&m)? + state.h.broadcast_mul(&(1.0 - &m)?)?)?;
+            state = GRUState { h };
+        }
+        Ok(state.h)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::{DType, Device};
+    use candle_nn::VarMap;
+
+    #[test]
+    fn the_gru_reads_only_the_observed_steps() {
+        let varmap = VarMap::new();
+        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+        let encoder = AgentEncoder::new(5, 8, 2, 1, vb).unwrap();
+        let steps = Tensor::randn(0f32, 1.0, (1, FEATURES + 1, 5), &Device::Cpu).unwrap();
+        let observed = Tensor::new(&[[0f32, 0.0, 1.0, 1.0, 1.0]], &Device::Cpu).unwrap();
+        let held = encoder.temporal(&steps, &observed).unwrap();
+        // The same GRU run over the three observed steps alone.
+        let local = encoder.conv.forward(&steps).unwrap().relu().unwrap();
+        let seen = local.narrow(2, 2, 3).unwrap().transpose(1, 2).unwrap().contiguous().unwrap();
+        let alone = encoder.gru.seq(&seen).unwrap().last().unwrap().h().clone();
+        let gap = (held - alone).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+        assert!(gap < 1e-6, "{gap}");
     }
 }
