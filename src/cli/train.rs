@@ -20,10 +20,11 @@ pub fn run(source: &Source, samples: Option<PathBuf>, out: &Path, config: Option
         out.display()
     );
     if let Some(last) = checkpoint.history.last() {
-        println!(
-            "last epoch: loss {:.4}, validation minFDE {:?}, MR {:?}",
-            last.train_loss, last.val_min_fde, last.val_miss_rate
-        );
+        let val = match (last.val_min_fde, last.val_miss_rate) {
+            (Some(fde), Some(mr)) => format!(", validation minFDE {fde:.3} m, MR {mr:.1} %"),
+            _ => String::new(),
+        };
+        println!("last epoch: loss {:.4}{val}", last.train_loss);
     }
     Ok(())
 }
