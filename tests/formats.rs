@@ -107,6 +107,10 @@ fn tables_read_with_options_and_split_tracks_at_gaps() {
     std::fs::write(&bad, "0 1 0.0 0.0\n10 1 0.5\n").unwrap();
     let err = table::read_table(&bad, &table::TableOptions::default()).unwrap_err().to_string();
     assert!(err.contains("bad.txt: line 2") && err.contains("3 columns"), "{err}");
+    // Found by fuzzing: a frame far beyond the others allocated a frame time for every step between.
+    std::fs::write(&bad, "0 1 0.0 0.0\n10 1 0.5 0.5\n24000000000 2 1.0 1.0\n").unwrap();
+    let err = table::read_table(&bad, &table::TableOptions::default()).unwrap_err().to_string();
+    assert!(err.contains("line 3") && err.contains("spans at most"), "{err}");
     std::fs::write(&bad, "0 1 0.0 0.0\n10 1 0.5 inf\n").unwrap();
     let err = table::read_table(&bad, &table::TableOptions::default()).unwrap_err().to_string();
     assert!(err.contains("line 2: column 4 (y)"), "{err}");

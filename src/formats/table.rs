@@ -39,6 +39,10 @@ pub struct TableReport {
     pub tracks_split_at_gaps: usize,
 }
 
+/// Steps a table may span from its first frame to its last: at 0.4 s, over four days (a drone
+/// recording lasts minutes); more would only allocate frame times for nothing.
+const MAX_STEPS: u64 = 1_000_000;
+
 struct Row {
     line: usize,
     frame: u64,
@@ -75,7 +79,8 @@ pub fn read_table(file: &Path, opts: &TableOptions) -> Result<(Recording, TableR
             })
         };
         let frame = number(0, "frame")?;
-        if frame < 0.0 || frame.fract() != 0.0 {
+        // Beyond 2^53 an f64 no longer holds every whole number.
+        if frame < 0.0 || frame.fract() != 0.0 || frame > 9.007_199_254_740_992e15 {
             return Err(Error::format(file, at(), format!("column 1 (frame): `{}` is not a frame number", fields[0])));
         }
         let agent_type = match opts.type_column {
@@ -110,6 +115,17 @@ pub fn read_table(file: &Path, opts: &TableOptions) -> Result<(Recording, TableR
     let mut tracks = Vec::new();
     let mut last = 0;
     for rows in agents.values() {
+        if let Some(r) = rows.iter().find(|r| (r.frame - first) / step >= MAX_STEPS) {
+            return Err(Error::format(
+                file,
+                format!("line {}", r.line),
+                format!(
+                    "frame {} is {} steps after the first frame {first}; a table spans at most {MAX_STEPS}",
+                    r.frame,
+                    (r.frame - first) / step
+                ),
+            ));
+        }
         if let Some(r) = rows.iter().find(|r| (r.frame - first) % step != 0) {
             return Err(Error::format(
                 file,

@@ -34,12 +34,7 @@ pub fn conv1d(input: usize, output: usize, kernel: usize, cfg: Conv1dConfig, vb:
 }
 
 pub fn gru(input: usize, hidden: usize, vb: VarBuilder) -> Result<GRU> {
-    let cfg = GRUConfig {
-        w_ih_init: matrix(input),
-        w_hh_init: matrix(hidden),
-        b_ih_init: Some(BIAS),
-        b_hh_init: Some(BIAS),
-    };
+    let cfg = GRUConfig { w_ih_init: matrix(input), w_hh_init: matrix(hidden), b_ih_init: Some(BIAS), b_hh_init: Some(BIAS) };
     candle_nn::rnn::gru(input, hidden, cfg, vb)
 }
 
