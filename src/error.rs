@@ -48,12 +48,7 @@ pub fn read_file(path: &Path) -> Result<Vec<u8>> {
 
 /// Reads a JSON file into `T`, naming the file, field, line and column of any error.
 pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
-    parse_json(path, &read_file(path)?)
-}
-
-/// Decodes the JSON `bytes` of file `path` as `T`, naming the field, line and column of any error.
-pub fn parse_json<T: serde::de::DeserializeOwned>(path: &Path, bytes: &[u8]) -> Result<T> {
-    crate::plain_json::decode(bytes).map_err(|f| {
+    crate::plain_json::decode(&read_file(path)?).map_err(|f| {
         let position = format!("line {} column {}", f.error.line(), f.error.column());
         let at = if f.field == "." { position } else { format!("field `{}`, {position}", f.field) };
         Error::format(path, at, f.words())

@@ -130,11 +130,12 @@ pub fn settle(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Brings `dir` to its last committed checkpoint (see the module) and checks that the files in
-/// `names` are the ones its `config.json` names.
-pub fn recover(dir: &Path, names: &[&str]) -> Result<()> {
-    let Some(files) = read_checkpoint(dir)?.files else {
-        return Ok(());
+/// Brings `dir` to its last committed checkpoint (see the module), checks that the files in
+/// `names` are the ones its `config.json` names, and returns it.
+pub fn recover(dir: &Path, names: &[&str]) -> Result<Checkpoint> {
+    let checkpoint = read_checkpoint(dir)?;
+    let Some(files) = &checkpoint.files else {
+        return Ok(checkpoint);
     };
     for (name, sha1) in [(WEIGHTS, &files.weights_sha1), (OPTIMIZER, &files.optimizer_sha1)] {
         let (path, staged) = (dir.join(name), partial(&dir.join(name)));
@@ -155,13 +156,12 @@ pub fn recover(dir: &Path, names: &[&str]) -> Result<()> {
             ));
         }
     }
-    Ok(())
+    Ok(checkpoint)
 }
 
 /// Loads a trained model from `dir` for inference.
 pub fn load_model(dir: &Path) -> Result<(ParkDiffusion, Checkpoint)> {
-    recover(dir, &[WEIGHTS])?;
-    let checkpoint = read_checkpoint(dir)?;
+    let checkpoint = recover(dir, &[WEIGHTS])?;
     let weights = dir.join(WEIGHTS);
     if !weights.exists() {
         return Err(Error::format(&weights, "file", "missing: the checkpoint has no weights"));

@@ -91,9 +91,13 @@ impl TrainConfig {
 }
 
 /// Clips the gradients of `vars` to a global norm of `clip`; returns the norm before.
-fn clip_gradients(grads: &mut candle_core::backprop::GradStore, vars: &[Var], clip: f64) -> Result<f64> {
+fn clip_gradients<'v>(
+    grads: &mut candle_core::backprop::GradStore,
+    vars: impl Iterator<Item = &'v Var> + Clone,
+    clip: f64,
+) -> Result<f64> {
     let mut total = 0.0;
-    for v in vars {
+    for v in vars.clone() {
         if let Some(g) = grads.get(v.as_tensor()) {
             total += g.sqr().and_then(|s| s.sum_all()).and_then(|s| s.to_scalar::<f32>())? as f64;
         }
@@ -158,8 +162,7 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
     };
     if resume {
         // A run killed while saving goes on from its last committed checkpoint.
-        checkpoint::recover(out, &[WEIGHTS, OPTIMIZER])?;
-        let previous = checkpoint::read_checkpoint(out)?;
+        let previous = checkpoint::recover(out, &[WEIGHTS, OPTIMIZER])?;
         if previous.model != state.model || previous.provenance.data_hash != hash || !cfg.continues(&previous.training) {
             return Err(Error::Invalid(format!(
                 "cannot resume {}: it was trained with another configuration or other data",
@@ -181,16 +184,15 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
             std::cmp::Ordering::Equal => state.progress.epochs_done,
             std::cmp::Ordering::Greater => epochs,
         };
-        let named = stage_vars(&model, &varmap, stage);
-        let vars: Vec<Var> = named.iter().map(|(_, v)| v.clone()).collect();
-        let mut opt = AdamW::new(named, Params { weight_decay: cfg.weight_decay, ..Params::default() })?;
+        let mut opt =
+            AdamW::new(stage_vars(&model, &varmap, stage), Params { weight_decay: cfg.weight_decay, ..Params::default() })?;
         if state.progress.stage == stage && done > 0 {
             // Within a stage, the moments carry on from where the run stopped.
             opt.load(&out.join(OPTIMIZER))?;
         }
         for epoch in done..epochs {
             opt.params.lr = cfg.rate_of_epoch(epoch);
-            let loss = run_epoch(&model, set, &train, cfg, stage, epoch, &vars, &mut opt)?;
+            let loss = run_epoch(&model, set, &train, cfg, stage, epoch, &mut opt)?;
             let mut log = EpochLog { stage, epoch, train_loss: loss, val_min_ade: None, val_min_fde: None, val_miss_rate: None };
             if stage == 2 {
                 validate(&model, set, cfg, &mut log)?;
@@ -233,7 +235,6 @@ fn step(
     chunk: &[&Sample],
     stage: u8,
     rng: &mut SeededRng,
-    vars: &[Var],
     cfg: &TrainConfig,
     opt: &mut AdamW,
 ) -> Result<f64> {
@@ -250,7 +251,7 @@ fn step(
     }?;
     let value = loss.to_scalar::<f32>()? as f64;
     let mut grads = loss.backward()?;
-    clip_gradients(&mut grads, vars, cfg.clip)?;
+    clip_gradients(&mut grads, opt.vars(), cfg.clip)?;
     opt.step(&grads)?;
     Ok(value)
 }
@@ -263,14 +264,13 @@ fn run_epoch(
     cfg: &TrainConfig,
     stage: u8,
     epoch: usize,
-    vars: &[Var],
     opt: &mut AdamW,
 ) -> Result<f64> {
     let (mut rng, batches) = epoch_batches(train, cfg, stage, epoch);
     let bar = crate::progress::bar(batches.len() as u64, &format!("stage {stage}"));
     let (mut sum, mut count) = (0.0, 0usize);
     for chunk in &batches {
-        sum += step(model, set, chunk, stage, &mut rng, vars, cfg, opt)?;
+        sum += step(model, set, chunk, stage, &mut rng, cfg, opt)?;
         count += 1;
         bar.set_message(format!("stage {stage} loss {:.3}", sum / count as f64));
         bar.inc(1);
@@ -289,14 +289,12 @@ pub fn epoch_seconds(set: &SampleSet, cfg: &TrainConfig, timed: usize) -> Result
     init::reseed(&varmap, &hints, cfg.seed)?;
     let mut seconds = [0.0; 2];
     for (stage, out) in [1u8, 2].into_iter().zip(&mut seconds) {
-        let named = stage_vars(&model, &varmap, stage);
-        let vars: Vec<Var> = named.iter().map(|(_, v)| v.clone()).collect();
-        let mut opt = AdamW::new(named, Params { lr: cfg.learning_rate, ..Params::default() })?;
+        let mut opt = AdamW::new(stage_vars(&model, &varmap, stage), Params { lr: cfg.learning_rate, ..Params::default() })?;
         let (mut rng, batches) = epoch_batches(&train, cfg, stage, 0);
         let n = timed.clamp(1, batches.len().max(1));
         let t = Instant::now();
         for chunk in batches.iter().take(n) {
-            step(&model, set, chunk, stage, &mut rng, &vars, cfg, &mut opt)?;
+            step(&model, set, chunk, stage, &mut rng, cfg, &mut opt)?;
         }
         *out = t.elapsed().as_secs_f64() / n as f64 * batches.len() as f64;
     }

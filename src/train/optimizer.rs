@@ -54,6 +54,11 @@ impl AdamW {
         Ok(AdamW { slots, step: 0, params })
     }
 
+    /// The variables it updates, in the order given.
+    pub fn vars(&self) -> impl Iterator<Item = &Var> + Clone {
+        self.slots.iter().map(|s| &s.var)
+    }
+
     /// One update of every variable that has a gradient in `grads`.
     pub fn step(&mut self, grads: &GradStore) -> Result<()> {
         self.step += 1;

@@ -25,11 +25,6 @@ fn json_error(path: &Path, e: serde_json::Error) -> Error {
     Error::format(path, format!("line {} column {}", e.line(), e.column()), format!("invalid JSON: {e}"))
 }
 
-/// Parses one JSON object (the scene file), naming the field of any error.
-fn parse<T: DeserializeOwned>(path: &Path) -> Result<T> {
-    crate::error::read_json(path)
-}
-
 /// Parses an object of records keyed by token; an error names the token and the field.
 fn parse_keyed<T: DeserializeOwned>(path: &Path) -> Result<HashMap<String, T>> {
     let bytes = crate::error::read_file(path)?;
@@ -95,7 +90,7 @@ fn lookup<'a, T>(records: &'a HashMap<String, T>, token: &str, file: &Path, from
 pub fn read_recording(dir: &Path, name: &str) -> Result<(Recording, ReadReport)> {
     let mut report = ReadReport::default();
     let scene_path = file_of(dir, name, "scene");
-    let scene: SceneRec = parse(&scene_path)?;
+    let scene: SceneRec = crate::error::read_json(&scene_path)?;
     let at = At { file: &scene_path, token: scene.scene_token.as_deref().unwrap_or("(scene)") };
     let (frame_times, frame_index) = read_frames(dir, name, &scene, &at, &mut report)?;
 
