@@ -5,7 +5,7 @@
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{Optimizer, VarBuilder, VarMap};
 use parkdiffusion::model::batch::Batch;
-use parkdiffusion::model::kinematics::{G, Kinematics, MU, bound};
+use parkdiffusion::model::kinematics::{G, Kinematics, MU, bound, clamp_acceleration};
 use parkdiffusion::model::{Architecture, Config, DenoiserContext, LossWeights, Output, ParkDiffusion};
 use parkdiffusion::sample::{SampleConfig, SampleSet, Split, build_set};
 use parkdiffusion::scene::{AgentType, Class};
@@ -189,7 +189,12 @@ fn heun_matches_the_closed_form_and_the_bound_holds() {
     // A constant control well inside the bound (|u| = 1 m/s², where tanh barely bends it).
     let u = Tensor::new(&[[[[0.6f32, -0.8]; 10]]], &Device::Cpu).unwrap();
     let v0 = Tensor::new(&[[2.0f32, 1.0]], &Device::Cpu).unwrap();
-    let p: Vec<Vec<f32>> = kin.point_mass(&u, &v0).unwrap().reshape((10, 2)).unwrap().to_vec2().unwrap();
+    let positions = kin.point_mass(&u, &v0).unwrap();
+    let p: Vec<Vec<f32>> = positions.reshape((10, 2)).unwrap().to_vec2().unwrap();
+    // A trajectory within the bound comes back from the clamp as it went in.
+    let clamped = clamp_acceleration(&positions, &v0, 0.4).unwrap();
+    let moved = (clamped - &positions).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+    assert!(moved < 1e-4, "the clamp moved a feasible trajectory by {moved} m");
     let bounded: Vec<f32> = bound(&u, MU * G).unwrap().flatten_all().unwrap().to_vec1().unwrap();
     let (ux, uy) = (bounded[0] as f64, bounded[1] as f64);
     for (k, row) in p.iter().enumerate() {

@@ -4,10 +4,9 @@
 //! spatio-temporal branch, a Conv1d over the steps followed by a GRU that skips the steps an
 //! agent was not seen in. The two are concatenated and projected to the model width: e_a.
 
-use super::blocks::{EncoderLayer, apply, conv1d, gru, linear};
+use super::blocks::{EncoderLayer, Gru, apply, conv1d, linear};
 use crate::sample::FEATURES;
 use candle_core::{Module, Result, Tensor};
-use candle_nn::rnn::{GRU, GRUState, RNN};
 use candle_nn::{Conv1d, Conv1dConfig, Linear, VarBuilder};
 
 /// Per-feature scales that bring metres, radians and m/s to unit size: (x, y, h, v, a_x, a_y) and
@@ -18,7 +17,7 @@ pub struct AgentEncoder {
     project: Linear,
     layers: Vec<EncoderLayer>,
     conv: Conv1d,
-    gru: GRU,
+    gru: Gru,
     out: Linear,
     scale: Tensor,
 }
@@ -32,7 +31,7 @@ impl AgentEncoder {
             project: linear(history * input, dim, vb.pp("project"))?,
             layers,
             conv: conv1d(input, dim, 3, Conv1dConfig { padding: 1, ..Default::default() }, vb.pp("conv"))?,
-            gru: gru(dim, dim, vb.pp("gru"))?,
+            gru: Gru::new(dim, dim, vb.pp("gru"))?,
             out: linear(2 * dim, dim, vb.pp("out"))?,
             scale: Tensor::new(&SCALE, vb.device())?,
         })
@@ -59,18 +58,10 @@ impl AgentEncoder {
     /// The spatio-temporal branch: `steps` [n, F + 1, t] through the Conv1d, then the GRU over the
     /// observed steps (`observed` [n, t], 1 or 0) → [n, dim].
     fn temporal(&self, steps: &Tensor, observed: &Tensor) -> Result<Tensor> {
-        let (n, _, t) = steps.dims3()?;
         let local = self.conv.forward(steps)?.relu()?;
-        let mut state = self.gru.zero_state(n)?;
-        for k in 0..t {
-            let next = self.gru.step(&local.narrow(2, k, 1)?.squeeze(2)?, &state)?;
-            // A padded step leaves the state as it was: the GRU reads the observed steps only, so
-            // an agent seen for 3 steps is summed up as if its history were 3 steps long.
-            let m = observed.narrow(1, k, 1)?;
-            let h = (next.h.broadcast_mul(&m)? + state.h.broadcast_mul(&(1.0 - &m)?)?)?;
-            state = GRUState { h };
-        }
-        Ok(state.h)
+        // A padded step leaves the state as it was: the GRU reads the observed steps only, so an
+        // agent seen for 3 steps is summed up as if its history were 3 steps long.
+        self.gru.last(&local.transpose(1, 2)?, observed)
     }
 }
 
@@ -79,19 +70,22 @@ mod tests {
     use super::*;
     use candle_core::{DType, Device};
     use candle_nn::VarMap;
+    use candle_nn::rnn::RNN;
 
     #[test]
     fn the_gru_reads_only_the_observed_steps() {
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
-        let encoder = AgentEncoder::new(5, 8, 2, 1, vb).unwrap();
+        let encoder = AgentEncoder::new(5, 8, 2, 1, vb.clone()).unwrap();
         let steps = Tensor::randn(0f32, 1.0, (1, FEATURES + 1, 5), &Device::Cpu).unwrap();
         let observed = Tensor::new(&[[0f32, 0.0, 1.0, 1.0, 1.0]], &Device::Cpu).unwrap();
         let held = encoder.temporal(&steps, &observed).unwrap();
         // The same GRU run over the three observed steps alone.
         let local = encoder.conv.forward(&steps).unwrap().relu().unwrap();
         let seen = local.narrow(2, 2, 3).unwrap().transpose(1, 2).unwrap().contiguous().unwrap();
-        let alone = encoder.gru.seq(&seen).unwrap().last().unwrap().h().clone();
+        // candle-nn's GRU over the same weights (the names are PyTorch's in both).
+        let reference = candle_nn::rnn::gru(8, 8, Default::default(), vb.pp("gru")).unwrap();
+        let alone = reference.seq(&seen).unwrap().last().unwrap().h().clone();
         let gap = (held - alone).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
         assert!(gap < 1e-6, "{gap}");
     }

@@ -8,7 +8,6 @@
 //! Training draws every weight from its hint with the run's seed (`train::init`).
 
 use candle_core::{D, Module, Result, Tensor};
-use candle_nn::rnn::{GRU, GRUConfig};
 use candle_nn::{Conv1d, Conv1dConfig, Embedding, Init, Linear, VarBuilder};
 
 /// Uniform in ±1/√`fan_in` (the bound in f32, as the weights are).
@@ -33,9 +32,49 @@ pub fn conv1d(input: usize, output: usize, kernel: usize, cfg: Conv1dConfig, vb:
     Ok(Conv1d::new(weight, Some(vb.get_with_hints(output, "bias", BIAS)?), cfg))
 }
 
-pub fn gru(input: usize, hidden: usize, vb: VarBuilder) -> Result<GRU> {
-    let cfg = GRUConfig { w_ih_init: matrix(input), w_hh_init: matrix(hidden), b_ih_init: Some(BIAS), b_hh_init: Some(BIAS) };
-    candle_nn::rnn::gru(input, hidden, cfg, vb)
+/// tanh x = 2σ(2x) − 1: candle's tanh calls the C library's, a few times slower than its
+/// sigmoid (measured on [25, 64]: 15–26 µs against 4–5 µs).
+pub fn tanh(x: &Tensor) -> Result<Tensor> {
+    (candle_nn::ops::sigmoid(&(x * 2.0)?)? * 2.0)? - 1.0
+}
+
+/// A GRU (PyTorch's gate layout and checkpoint names) that can hold its state over steps an
+/// agent was not seen in. candle-nn's GRU projects the input anew at every step; here all steps
+/// are projected in one matmul and a step costs a dozen small ops, which is what the CPU time
+/// of the agent encoder goes to.
+pub struct Gru {
+    input: Linear,
+    hidden: Linear,
+    width: usize,
+}
+
+impl Gru {
+    pub fn new(input: usize, hidden: usize, vb: VarBuilder) -> Result<Gru> {
+        let part = |name: &str, fan_in: usize| -> Result<Linear> {
+            let weight = vb.get_with_hints((3 * hidden, fan_in), &format!("weight_{name}_l0"), matrix(fan_in))?;
+            Ok(Linear::new(weight, Some(vb.get_with_hints(3 * hidden, &format!("bias_{name}_l0"), BIAS)?)))
+        };
+        Ok(Gru { input: part("ih", input)?, hidden: part("hh", hidden)?, width: hidden })
+    }
+
+    /// The final state [n, hidden] after the steps `x` [n, t, input], skipping those where
+    /// `observed` [n, t] is 0: r = σ(i_r + h_r), z = σ(i_z + h_z), c = tanh(i_c + r·h_c), and the
+    /// state moves by (1 − z)·(c − h) where the step was observed.
+    pub fn last(&self, x: &Tensor, observed: &Tensor) -> Result<Tensor> {
+        let (n, t, _) = x.dims3()?;
+        let w = self.width;
+        let inputs = apply(&self.input, x)?;
+        let mut h = Tensor::zeros((n, w), x.dtype(), x.device())?;
+        for step in 0..t {
+            let i = inputs.narrow(1, step, 1)?.squeeze(1)?;
+            let g = self.hidden.forward(&h)?;
+            let rz = candle_nn::ops::sigmoid(&(i.narrow(1, 0, 2 * w)? + g.narrow(1, 0, 2 * w)?)?)?;
+            let candidate = tanh(&(i.narrow(1, 2 * w, w)? + rz.narrow(1, 0, w)?.mul(&g.narrow(1, 2 * w, w)?)?)?)?;
+            let open = (1.0 - rz.narrow(1, w, w)?)?.broadcast_mul(&observed.narrow(1, step, 1)?)?;
+            h = (&h + open.mul(&(candidate - &h)?)?)?;
+        }
+        Ok(h)
+    }
 }
 
 pub fn embedding(count: usize, dim: usize, vb: VarBuilder) -> Result<Embedding> {

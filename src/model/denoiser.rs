@@ -4,7 +4,7 @@
 //! (LED conditions on β_t itself). Widths are chosen for a CPU (LED: 512/256/128).
 
 use super::blocks::{apply, linear, linear_no_bias};
-use candle_core::{D, Result, Tensor};
+use candle_core::{D, Module, Result, Tensor};
 use candle_nn::{Linear, VarBuilder};
 
 struct Squash {
@@ -22,8 +22,12 @@ impl Squash {
         })
     }
 
+    /// `x` [n, K, input], `c` [n, context] → [n, K, output]. The gate and shift depend on the
+    /// agent and the step only, so they are computed once per agent and shared by its K modes.
     fn forward(&self, x: &Tensor, c: &Tensor) -> Result<Tensor> {
-        apply(&self.layer, x)?.mul(&candle_nn::ops::sigmoid(&apply(&self.gate, c)?)?)? + apply(&self.shift, c)?
+        let gate = candle_nn::ops::sigmoid(&self.gate.forward(c)?)?.unsqueeze(1)?;
+        let shift = self.shift.forward(c)?.unsqueeze(1)?;
+        apply(&self.layer, x)?.broadcast_mul(&gate)?.broadcast_add(&shift)
     }
 }
 
@@ -48,17 +52,15 @@ impl Denoiser {
 
     /// Noise for `y` [n, K, values] at steps with betas `beta` [n], context `context` [n, ctx].
     pub fn forward(&self, y: &Tensor, beta: &Tensor, context: &Tensor) -> Result<Tensor> {
-        let (n, k, values) = y.dims3()?;
         let beta = beta.unsqueeze(1)?;
         let c = Tensor::cat(&[context, &beta, &beta.sin()?, &beta.cos()?], D::Minus1)?;
-        let c = c.unsqueeze(1)?.broadcast_as((n, k, c.dim(1)?))?.contiguous()?.reshape((n * k, ()))?;
-        let mut x = y.reshape((n * k, values))?;
+        let mut x = y.clone();
         for (i, layer) in self.layers.iter().enumerate() {
             x = layer.forward(&x, &c)?;
             if i + 1 < self.layers.len() {
                 x = x.relu()?;
             }
         }
-        x.reshape((n, k, values))
+        Ok(x)
     }
 }

@@ -24,36 +24,42 @@ pub struct Kinematics {
 /// Scales `u` [.., 2] so that its norm stays below `limit`.
 pub fn bound(u: &Tensor, limit: f64) -> Result<Tensor> {
     let norm = (u.sqr()?.sum_keepdim(D::Minus1)? + 1e-12)?.sqrt()?;
-    let scale = ((&norm / limit)?.tanh()? * limit)?.broadcast_div(&norm)?;
+    let scale = (super::blocks::tanh(&(&norm / limit)?)? * limit)?.broadcast_div(&norm)?;
     u.broadcast_mul(&scale)
-}
-
-/// Scales each vector of `a` [.., 2] whose norm exceeds `limit` back to it; the rest stay as they are.
-fn clamp(a: &Tensor, limit: f64) -> Result<Tensor> {
-    let norm = (a.sqr()?.sum_keepdim(D::Minus1)? + 1e-12)?.sqrt()?;
-    a.broadcast_mul(&(norm.recip()? * limit)?.minimum(1.0)?)
 }
 
 /// Positions `p` [n, K, T, 2] (relative, starting from velocity `v0` [n, 2]) whose accelerations
 /// stay within μg: the first step's (2·(p₁ − v₀dt)/dt², exact for a control held over the step)
 /// and every second difference (p₊ − 2p + p₋)/dt² are clamped in turn and the positions rebuilt
-/// from them. Exact point-mass trajectories come back unchanged.
+/// from them. Exact point-mass trajectories come back unchanged. Inference only (no gradient):
+/// each step depends on the last, so it runs as a plain loop over the values, which costs a
+/// fraction of the tensor ops a step would take.
 pub fn clamp_acceleration(p: &Tensor, v0: &Tensor, dt: f64) -> Result<Tensor> {
     let (n, k, t, _) = p.dims4()?;
+    let targets = p.flatten_all()?.to_vec1::<f32>()?;
+    let v0 = v0.flatten_all()?.to_vec1::<f32>()?;
+    let (dt, limit) = (dt as f32, (MU * G) as f32);
     let dt2 = dt * dt;
-    let target = |step: usize| p.narrow(2, step, 1)?.squeeze(2);
-    let drift = (v0.unsqueeze(1)?.broadcast_as((n, k, 2))? * dt)?;
-    let first = (&drift + (clamp(&((target(0)? - &drift)? * (2.0 / dt2))?, MU * G)? * (dt2 / 2.0))?)?;
-    let mut before = Tensor::zeros((n, k, 2), p.dtype(), p.device())?;
-    let mut out = vec![first];
-    for step in 1..t {
-        let now = out[step - 1].clone();
-        let straight = ((&now * 2.0)? - &before)?;
-        let a = ((target(step)? - &straight)? / dt2)?;
-        out.push((straight + (clamp(&a, MU * G)? * dt2)?)?);
-        before = now;
+    // Scales `a` back to the limit when its norm exceeds it.
+    let clamp = |a: [f32; 2]| {
+        let scale = (limit / (a[0] * a[0] + a[1] * a[1] + 1e-12).sqrt()).min(1.0);
+        [a[0] * scale, a[1] * scale]
+    };
+    let mut out = Vec::with_capacity(targets.len());
+    for (row, target) in targets.chunks_exact(t * 2).enumerate() {
+        let drift = [v0[row / k * 2] * dt, v0[row / k * 2 + 1] * dt];
+        let a = clamp([(target[0] - drift[0]) * 2.0 / dt2, (target[1] - drift[1]) * 2.0 / dt2]);
+        let (mut before, mut now) = ([0f32; 2], [drift[0] + a[0] * dt2 / 2.0, drift[1] + a[1] * dt2 / 2.0]);
+        out.extend(now);
+        for want in target.chunks_exact(2).skip(1) {
+            let straight = [2.0 * now[0] - before[0], 2.0 * now[1] - before[1]];
+            let a = clamp([(want[0] - straight[0]) / dt2, (want[1] - straight[1]) / dt2]);
+            (before, now) = (now, [straight[0] + a[0] * dt2, straight[1] + a[1] * dt2]);
+            out.extend(now);
+        }
     }
-    Tensor::stack(&out, 2)
+    debug_assert_eq!(out.len(), n * k * t * 2);
+    Tensor::from_vec(out, (n, k, t, 2), p.device())
 }
 
 impl Kinematics {
@@ -62,20 +68,22 @@ impl Kinematics {
     }
 
     /// Point-mass trajectories: `u` [n, K, T, 2] (bounded here), `v0` [n, 2] → positions [n, K, T, 2].
+    /// Unrolled, the steps above are linear in the controls,
+    /// p_t = (t + 1)·dt·v₀ + Σ_{s ≤ t} (t − s + ½)·dt²·u_s, so all T steps are one matmul.
     pub fn point_mass(&self, u: &Tensor, v0: &Tensor) -> Result<Tensor> {
         let u = bound(u, MU * G)?;
         let (n, k, t, _) = u.dims4()?;
-        let dt = self.dt;
-        let mut v = v0.unsqueeze(1)?.broadcast_as((n, k, 2))?.contiguous()?;
-        let mut p = Tensor::zeros((n, k, 2), u.dtype(), u.device())?;
-        let mut out = Vec::with_capacity(t);
-        for step in 0..t {
-            let a = u.narrow(2, step, 1)?.squeeze(2)?;
-            p = ((p + (&v * dt)?)? + (&a * (0.5 * dt * dt))?)?;
-            v = (v + (&a * dt)?)?;
-            out.push(p.clone());
-        }
-        Tensor::stack(&out, 2)
+        let (dt, device) = (self.dt, u.device());
+        // Row s, column t of the step weights: the effect of u_s on p_t.
+        let weights: Vec<f32> = (0..t)
+            .flat_map(|s| (0..t).map(move |i| if s <= i { ((i - s) as f64 + 0.5) * dt * dt } else { 0.0 } as f32))
+            .collect();
+        let weights = Tensor::from_vec(weights, (t, t), device)?;
+        let per_axis = u.transpose(2, 3)?.contiguous()?.reshape((n * k * 2, t))?;
+        let moved = per_axis.matmul(&weights)?.reshape((n, k, 2, t))?.transpose(2, 3)?;
+        let times: Vec<f32> = (1..=t).map(|i| (i as f64 * dt) as f32).collect();
+        let drift = Tensor::from_vec(times, (1, 1, t, 1), device)?.broadcast_mul(&v0.reshape((n, 1, 1, 2))?)?;
+        moved.broadcast_add(&drift)
     }
 
     /// Neural-ODE trajectories: `u` [n, K, T, 2] → positions [n, K, T, 2].

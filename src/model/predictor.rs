@@ -38,6 +38,22 @@ impl<'a> ModelPredictor<'a> {
         self.run(set, samples).map_err(|e| crate::Error::Invalid(format!("model {}: {e}", self.name)))
     }
 
+    /// As [`Self::predict_many`], the samples split into `threads` batches run at once: a stream
+    /// frame of several scenes is answered sooner when cores are free.
+    pub fn predict_parallel(
+        &self,
+        set: &SampleSet,
+        samples: &[&Sample],
+        threads: usize,
+    ) -> crate::Result<Vec<Vec<AgentPrediction>>> {
+        let size = samples.len().div_ceil(threads.max(1)).max(1);
+        let parts = std::thread::scope(|s| {
+            let running: Vec<_> = samples.chunks(size).map(|part| s.spawn(move || self.predict_many(set, part))).collect();
+            running.into_iter().map(|r| r.join().expect("prediction does not panic")).collect::<crate::Result<Vec<_>>>()
+        })?;
+        Ok(parts.into_iter().flatten().collect())
+    }
+
     fn run(&self, set: &SampleSet, samples: &[&Sample]) -> candle_core::Result<Vec<Vec<AgentPrediction>>> {
         let cfg = &self.model.config.sample;
         if samples.is_empty() {

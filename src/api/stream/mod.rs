@@ -269,13 +269,17 @@ fn predict(
             Err(e) => return refused(Some(id), e),
         };
         let agents = scenes.samples.iter().map(|s| s.agents.len()).sum();
-        let worker_model = model.clone();
+        let (worker_model, worker_state) = (model.clone(), state.clone());
         let (set, samples) = (scenes.set.clone(), scenes.samples.clone());
         let timed = state
             .worker()
             .run(agents, move || {
                 let p = ModelPredictor { modes, steps, ..ModelPredictor::new(&worker_model.model, &worker_model.name) };
-                p.predict_many(&set, &samples.iter().collect::<Vec<_>>())
+                // A frame alone in the worker spreads its scenes over every core; beside other
+                // work it keeps to one, or the threads would only queue behind each other.
+                let alone = worker_state.worker().in_use() as usize <= agents;
+                let threads = if alone { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { 1 };
+                p.predict_parallel(&set, &samples.iter().collect::<Vec<_>>(), threads)
             })
             .await;
         let timed = match timed {
