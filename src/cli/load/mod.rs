@@ -2,7 +2,8 @@
 //! process and measures, on hyper's client with latency histograms: `POST /api/v1/predict` of a
 //! stored scene with `--agents` agents (as a client sends it: world coordinates, every agent's
 //! history, the scene's polylines) from 1, 4 and 16 keep-alive clients in a closed loop and at a
-//! fixed rate in an open loop; stream sessions pushing that many agents at 10 Hz (1 and 8 at
+//! fixed rate in an open loop; `POST /api/v1/predict/batch` of [`BATCH`] stored scenes from 1 and
+//! 2 clients (scenes a second); stream sessions pushing that many agents at 10 Hz (1 and 8 at
 //! once); and a hostile mix (the largest legal bodies, clients that dribble their headers, and a
 //! health probe) with the health probe's latency under it. Prints figures (and JSON with
 //! `--json`); asserts nothing.
@@ -15,6 +16,7 @@ use axum::body::Bytes;
 use hdrhistogram::Histogram;
 use http::Measured;
 use parkdiffusion::api::dto::{PolylineKind, PostedAgent, PostedPolyline, PostedScene, PostedState, PredictOptions};
+use parkdiffusion::api::batch::BatchRequest;
 use parkdiffusion::api::{MAX_AGENTS, MAX_POINTS, MAX_POLYLINES};
 use parkdiffusion::sample::{Sample, SampleSet, SplitName};
 use parkdiffusion::{Error, Result};
@@ -62,6 +64,9 @@ impl Level {
     }
 }
 
+/// Scenes in each request of the batch levels.
+const BATCH: usize = 16;
+
 #[derive(Serialize)]
 struct StreamLevel {
     sessions: usize,
@@ -82,6 +87,9 @@ struct Figures {
     largest_polylines: usize,
     seconds_per_level: f64,
     levels: Vec<Level>,
+    /// `POST /predict/batch` of `batch_scenes` scenes a request.
+    batch_scenes: usize,
+    batch: Vec<Level>,
     streams: Vec<StreamLevel>,
     /// Under the hostile mix: the health probe, and the largest bodies.
     hostile_health: Level,
@@ -151,6 +159,11 @@ fn largest(history: usize) -> PostedScene {
     scene
 }
 
+/// `n things`, or `1 thing`.
+fn count(n: usize, thing: &str) -> String {
+    format!("{n} {thing}{}", if n == 1 { "" } else { "s" })
+}
+
 fn rss_mb(pid: u32) -> Option<f64> {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
     let kb: f64 = status.lines().find(|l| l.starts_with("VmRSS:"))?.split_whitespace().nth(1)?.parse().ok()?;
@@ -173,6 +186,8 @@ pub fn run(args: LoadArgs) -> Result<()> {
     let mut sample = sample.clone();
     sample.agents.truncate(agents);
     let body = Arc::new(Bytes::from(serde_json::to_vec(&posted(&set, &sample)).expect("scenes serialise")));
+    let scenes = set.samples.iter().step_by((set.samples.len() / BATCH).max(1)).take(BATCH).map(|s| posted(&set, s)).collect();
+    let batch_body = Arc::new(Bytes::from(serde_json::to_vec(&BatchRequest { scenes }).expect("scenes serialise")));
     let big_scene = largest(set.config.history);
     let big = Arc::new(Bytes::from(serde_json::to_vec(&big_scene).expect("scenes serialise")));
     drop(set);
@@ -209,10 +224,17 @@ pub fn run(args: LoadArgs) -> Result<()> {
         let mut levels = Vec::new();
         for clients in [1usize, 4, 16] {
             let m = http::closed_loop(&addr, path, body.clone(), clients, until()).await.map_err(io("posting"))?;
-            levels.push(Level::new(format!("closed loop, {clients} clients"), &m, seconds));
+            levels.push(Level::new(format!("closed loop, {}", count(clients, "client")), &m, seconds));
         }
         let m = http::open_loop(&addr, path, body.clone(), rate, seconds, 32).await.map_err(io("posting"))?;
         levels.push(Level::new(format!("open loop, {rate} req/s"), &m, seconds));
+        let mut batch = Vec::new();
+        for clients in [1usize, 2] {
+            let m = http::closed_loop(&addr, "/api/v1/predict/batch", batch_body.clone(), clients, until())
+                .await
+                .map_err(io("posting"))?;
+            batch.push(Level::new(format!("batch of {BATCH} scenes, {}", count(clients, "client")), &m, seconds));
+        }
         let mut streams = Vec::new();
         let url = format!("ws://{addr}/api/v1/stream");
         for n in [1usize, 8] {
@@ -241,6 +263,7 @@ pub fn run(args: LoadArgs) -> Result<()> {
         }
         Ok((
             levels,
+            batch,
             streams,
             Level::new("health under the hostile mix".into(), &health, seconds),
             Level::new("largest bodies, 8 clients".into(), &large, seconds),
@@ -249,7 +272,7 @@ pub fn run(args: LoadArgs) -> Result<()> {
     let rss = rss_mb(server.id());
     let _ = server.kill();
     let _ = server.wait();
-    let (levels, streams, hostile_health, hostile_largest) = result?;
+    let (levels, batch, streams, hostile_health, hostile_largest) = result?;
     let figures = Figures {
         agents: sample.agents.len(),
         body_bytes: body.len(),
@@ -257,6 +280,8 @@ pub fn run(args: LoadArgs) -> Result<()> {
         largest_polylines: big_scene.polylines.len(),
         seconds_per_level: seconds,
         levels,
+        batch_scenes: BATCH,
+        batch,
         streams,
         hostile_health,
         hostile_largest,
@@ -285,6 +310,12 @@ fn print(f: &Figures) {
         }
     };
     f.levels.iter().for_each(row);
+    println!("\nPOST /api/v1/predict/batch, {} scenes a request", f.batch_scenes);
+    println!("| level | requests | errors | scenes per s | p50 [ms] | p99 [ms] | max [ms] |\n|---|---:|---:|---:|---:|---:|---:|");
+    for l in &f.batch {
+        let scenes = l.per_s * f.batch_scenes as f64;
+        println!("| {} | {} | {} | {scenes:.0} | {:.2} | {:.2} | {:.2} |", l.name, l.requests, l.errors, l.p50_ms, l.p99_ms, l.max_ms);
+    }
     println!("\nGET /api/v1/stream, {} agents at 10 Hz per session (latency: frame sent to its prediction)", f.agents);
     println!(
         "| sessions | frames sent | answered | dropped | errors | p50 [ms] | p99 [ms] | max [ms] |\n|---:|---:|---:|---:|---:|---:|---:|---:|"
