@@ -15,8 +15,8 @@ use super::data::samples_of;
 use axum::body::Bytes;
 use hdrhistogram::Histogram;
 use http::Measured;
-use parkdiffusion::api::dto::{PolylineKind, PostedAgent, PostedPolyline, PostedScene, PostedState, PredictOptions};
 use parkdiffusion::api::batch::BatchRequest;
+use parkdiffusion::api::dto::{PolylineKind, PostedAgent, PostedPolyline, PostedScene, PostedState, PredictOptions};
 use parkdiffusion::api::{MAX_AGENTS, MAX_POINTS, MAX_POLYLINES};
 use parkdiffusion::sample::{Sample, SampleSet, SplitName};
 use parkdiffusion::{Error, Result};
@@ -311,10 +311,15 @@ fn print(f: &Figures) {
     };
     f.levels.iter().for_each(row);
     println!("\nPOST /api/v1/predict/batch, {} scenes a request", f.batch_scenes);
-    println!("| level | requests | errors | scenes per s | p50 [ms] | p99 [ms] | max [ms] |\n|---|---:|---:|---:|---:|---:|---:|");
+    println!(
+        "| level | requests | errors | scenes per s | p50 [ms] | p99 [ms] | max [ms] |\n|---|---:|---:|---:|---:|---:|---:|"
+    );
     for l in &f.batch {
         let scenes = l.per_s * f.batch_scenes as f64;
-        println!("| {} | {} | {} | {scenes:.0} | {:.2} | {:.2} | {:.2} |", l.name, l.requests, l.errors, l.p50_ms, l.p99_ms, l.max_ms);
+        println!(
+            "| {} | {} | {} | {scenes:.0} | {:.2} | {:.2} | {:.2} |",
+            l.name, l.requests, l.errors, l.p50_ms, l.p99_ms, l.max_ms
+        );
     }
     println!("\nGET /api/v1/stream, {} agents at 10 Hz per session (latency: frame sent to its prediction)", f.agents);
     println!(
