@@ -33,7 +33,7 @@ pub fn conv1d(input: usize, output: usize, kernel: usize, cfg: Conv1dConfig, vb:
 }
 
 /// tanh x = 2σ(2x) − 1: candle's tanh calls the C library's, a few times slower than its
-/// sigmoid (measured on [25, 64]: 15–26 µs against 4–5 µs).
+/// sigmoid (measured on [25, 64]: 15–26 µs against 3.6–7.2 µs).
 pub fn tanh(x: &Tensor) -> Result<Tensor> {
     (candle_nn::ops::sigmoid(&(x * 2.0)?)? * 2.0)? - 1.0
 }
