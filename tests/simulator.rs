@@ -209,3 +209,44 @@ fn the_tracker_jitters_what_it_records_and_a_seed_still_fixes_it() {
     let mean = offsets.iter().sum::<f64>() / offsets.len() as f64;
     assert!((0.02..0.2).contains(&mean), "mean tracking error {mean:.3} m");
 }
+
+/// Recording DJI_0010 of the default set: the busiest of its ten, where drivers give up on stalls,
+/// plan again mid-aisle and turn round, all of which once made vehicles jump or collide.
+fn busiest_whole() -> (Recording, parkdiffusion::sim::SimStats) {
+    simulate_recording(&SimConfig { tracker_noise: false, ..SimConfig::default() }, 9)
+}
+
+#[test]
+fn drivers_who_plan_again_move_on_from_where_they_stand() {
+    let (rec, stats) = busiest_whole();
+    assert!(stats.impatient + stats.searches_given_up + stats.turned_round >= 10, "too few plans made again: {stats:?}");
+    for t in rec.tracks.iter().filter(|t| t.agent_type.class() == Class::Vehicle) {
+        for (k, w) in t.states.windows(2).enumerate() {
+            let step = (w[1].x - w[0].x).hypot(w[1].y - w[0].y);
+            let frame = t.first_frame + k + 1;
+            assert!(
+                step <= w[1].speed.abs().max(w[0].speed.abs()) * 0.04 + 0.01,
+                "{}: a vehicle moves {step:.2} m in one frame at speed {:.2} (frame {frame})",
+                rec.name,
+                w[1].speed
+            );
+        }
+    }
+    for frame in (0..rec.frame_count()).step_by(5) {
+        let agents = footprints(&rec, frame);
+        for (k, (i, ci, a)) in agents.iter().enumerate() {
+            for (j, cj, b) in &agents[k + 1..] {
+                assert!(!rectangles_overlap(a, b), "{}: agents {i} ({ci:?}) and {j} ({cj:?}) overlap at frame {frame}", rec.name);
+            }
+        }
+    }
+}
+
+#[test]
+fn a_crowd_of_pedestrians_does_not_lock_the_lot() {
+    // DJI_0015 has the most pedestrians of its ten: drivers and walkers must still get by each
+    // other at junctions and on the entrance road (it once let 7 vehicles in over 7 minutes).
+    let (_, stats) = simulate_recording(&SimConfig { tracker_noise: false, ..SimConfig::default() }, 14);
+    assert!(stats.pedestrians >= 100, "not the crowd this test needs: {stats:?}");
+    assert!(stats.arrivals >= 15, "only {} vehicles got in: {stats:?}", stats.arrivals);
+}

@@ -150,7 +150,8 @@ impl World<'_> {
         let committed = self.junctions.iter().any(|j| j.inside(i));
         let mine = self.zones.iter().position(|z| z.alive && z.holder == i).unwrap_or(if committed { 0 } else { usize::MAX });
         // A zone announced around a vehicle already in it does not hold that vehicle back.
-        let here = bounds(&me.footprint());
+        let body = me.footprint();
+        let here = bounds(&body);
         // Held up beyond their patience (a gridlock), drivers stop waiting their turn.
         let bold = me.held > me.style.patience;
         let mut reached = Vec::new();
@@ -173,7 +174,7 @@ impl World<'_> {
                 .filter(|(o, _)| near(&f, o) && rectangles_overlap(&f, o))
                 .map(|(_, ped)| *ped)
                 .reduce(|a, b| a && b);
-            let crossing = !bold && self.junctions.iter().any(|j| j.swept(&f, i));
+            let crossing = !bold && self.junctions.iter().any(|j| j.swept(&f, &body, i));
             if other_zone || crossing || hit.is_some() {
                 blocked = Some((d, !other_zone && !crossing && hit == Some(true)));
                 break;

@@ -36,9 +36,11 @@ impl Junction {
     }
 
     /// Whether footprint `f` meets the sweep of a vehicle other than `me` crossing here: vehicles
-    /// stop short of where others are crossing, even outside the junction's box.
-    pub fn swept(&self, f: &[Point; 4], me: usize) -> bool {
-        self.crossings.iter().any(|c| c.agent != me && sweeps_meet(&c.sweep, std::slice::from_ref(f)))
+    /// stop short of where others are crossing, even outside the junction's box. A sweep that
+    /// already covers `here`, where `me` stands, does not hold it back: it drives on out of it.
+    pub fn swept(&self, f: &[Point; 4], here: &[Point; 4], me: usize) -> bool {
+        let meets = |c: &Crossing, g: &[Point; 4]| sweeps_meet(&c.sweep, std::slice::from_ref(g));
+        self.crossings.iter().any(|c| c.agent != me && meets(c, f) && !meets(c, here))
     }
 
     /// Whether a vehicle other than `me` is crossing with a sweep that meets `rect`.

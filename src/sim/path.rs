@@ -88,7 +88,10 @@ impl Path {
                 let turn = crate::scene::geometry::wrap_angle(dir(pts[i], pts[i + 1]) - dir(pts[i - 1], pts[i]));
                 if turn.abs() > 1e-6 {
                     let half_tan = (turn.abs() / 2.0).tan();
-                    let room = (seg / 2.0).min(len(pts[i], pts[i + 1]) / 2.0);
+                    // A segment between two corners is shared by them; the first and the last
+                    // belong to one corner alone (a vehicle close to a corner can still turn).
+                    let next = len(pts[i], pts[i + 1]);
+                    let room = if i == 1 { seg } else { seg / 2.0 }.min(if i + 2 == pts.len() { next } else { next / 2.0 });
                     cut = (radius * half_tan).min(room);
                     let r = cut / half_tan;
                     arc = Some(Piece { length: r * turn.abs(), curvature: turn.signum() / r });

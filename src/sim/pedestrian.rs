@@ -70,7 +70,7 @@ pub fn plan_walk(world: &World, from: Place, to: Place, lateral: f64, rng: &mut 
         let mut best: Option<(f64, Vec<Point>)> = None;
         for &a in &n0 {
             for &b in &n1 {
-                let route = world.roads.route(a, b, true, jitter, rng);
+                let route = world.roads.route(a, b, None, true, jitter, rng);
                 if route.is_empty() {
                     continue;
                 }

@@ -78,8 +78,18 @@ impl Roads {
     }
 
     /// Shortest route from node `from` to node `to` (node list), with edge lengths multiplied by
-    /// random factors in [1, 1 + `jitter`]; `pedestrian` allows the footpath edges.
-    pub fn route(&self, from: usize, to: usize, pedestrian: bool, jitter: f64, rng: &mut impl Rng) -> Vec<usize> {
+    /// random factors in [1, 1 + `jitter`]; `pedestrian` allows the footpath edges. A vehicle
+    /// that reached `from` from node `came` does not turn back to it at once: it drives on and
+    /// round the block instead.
+    pub fn route(
+        &self,
+        from: usize,
+        to: usize,
+        came: Option<usize>,
+        pedestrian: bool,
+        jitter: f64,
+        rng: &mut impl Rng,
+    ) -> Vec<usize> {
         let n = self.points.len();
         let cost: Vec<f64> = self.edges.iter().map(|_| 1.0 + jitter * rng.random::<f64>()).collect();
         let (mut dist, mut prev, mut done) = (vec![f64::INFINITY; n], vec![usize::MAX; n], vec![false; n]);
@@ -92,7 +102,7 @@ impl Roads {
                     (_, true) => a,
                     _ => continue,
                 };
-                if ped && !pedestrian {
+                if (ped && !pedestrian) || (u == from && Some(v) == came) {
                     continue;
                 }
                 let d = dist[u] + cost[e] * crate::scene::geometry::distance(self.points[u], self.points[v]);

@@ -52,7 +52,7 @@ pub fn gate_clear(world: &World) -> bool {
 /// Places an arriving vehicle at the gate with its plan; false when it finds no way in.
 pub fn spawn_arrival(world: &mut World, stats: &mut SimStats, rng: &mut impl Rng) -> bool {
     let gate = world.roads.gate;
-    let start = vehicle::Start { point: world.roads.points[gate], next: gate, edge: None };
+    let start = vehicle::Start { point: world.roads.points[gate], next: gate, edge: None, at: None };
     let probe = &world.stalls[0];
     let (agent_type, size) = layout::vehicle_type_and_size(probe, rng);
     let style = Style::vehicle(rng);

@@ -32,12 +32,18 @@ const CORNER_RADIUS: f64 = 4.6;
 pub const MIN_RADIUS: f64 = 4.2;
 const RADII: [f64; 3] = [4.4, 5.3, 6.3];
 
-/// A route's centre line turned into the right-hand lane, if it is drivable.
-fn lane_path(centre: &[Point], lateral: f64) -> Option<Path> {
+/// A route's centre line turned into the right-hand lane, if it is drivable. A vehicle planning
+/// again from where it stands (`at`; off its lane after turning round, say) starts from there
+/// and joins the lane on the way, rather than jumping onto it.
+fn lane_path(centre: &[Point], lateral: f64, at: Option<Point>) -> Option<Path> {
     if has_u_turn(centre) {
         return None;
     }
-    let path = Path::through(&offset_right(centre, |_, _| lateral), CORNER_RADIUS);
+    let mut lane = offset_right(centre, |_, _| lateral);
+    if let (Some(at), Some(first)) = (at, lane.first_mut()) {
+        *first = at;
+    }
+    let path = Path::through(&lane, CORNER_RADIUS);
     (path.max_curvature(0.0, path.length()) <= 1.0 / MIN_RADIUS + 1e-9).then_some(path)
 }
 
@@ -82,6 +88,15 @@ pub struct Start {
     pub point: Point,
     pub next: usize,
     pub edge: Option<OnEdge>,
+    /// Where the vehicle stands, when it plans again mid-lot.
+    pub at: Option<Point>,
+}
+
+impl Start {
+    /// The node behind the vehicle: the other end of its edge.
+    fn came(&self) -> Option<usize> {
+        self.edge.map(|e| if e.b == self.next { e.a } else { e.b })
+    }
 }
 
 /// The centre line from `from` to the manoeuvre point `to` on `edge`, arriving heading `phi`.
@@ -96,7 +111,7 @@ fn centre_line(world: &World, from: &Start, edge: OnEdge, to: Point, phi: f64, r
     if world.roads.dead_end(behind) {
         return None;
     }
-    let route = world.roads.route(from.next, behind, false, 0.4, rng);
+    let route = world.roads.route(from.next, behind, from.came(), false, 0.4, rng);
     if route.is_empty() {
         return None;
     }
@@ -144,7 +159,7 @@ pub fn plan_arrival(
             let Some(centre) = centre_line(world, from, edge, point, phi, rng) else {
                 continue;
             };
-            let Some(lane) = lane_path(&centre, lateral) else {
+            let Some(lane) = lane_path(&centre, lateral, from.at) else {
                 continue;
             };
             let zone = zone_of(&path, size);
@@ -218,10 +233,11 @@ pub fn plan_departure(world: &World, car: usize, rng: &mut impl Rng) -> Option<V
             if world.roads.dead_end(ahead) || world.in_junction(&zone) || world.parked_in_the_way(car, &out, grow(agent.size)) {
                 continue;
             }
-            let route = world.roads.route(ahead, world.roads.gate, false, 0.4, rng);
+            let behind = if phi.cos() > 0.0 { edge.a } else { edge.b };
+            let route = world.roads.route(ahead, world.roads.gate, Some(behind), false, 0.4, rng);
             let mut centre = vec![point];
             centre.extend(route.iter().map(|&n| world.roads.points[n]));
-            let Some(lane) = lane_path(&centre, lateral) else {
+            let Some(lane) = lane_path(&centre, lateral, None) else {
                 continue;
             };
             if route.is_empty() || world.parked_in_the_way(car, &lane, agent.size) {
@@ -242,13 +258,13 @@ pub fn plan_departure(world: &World, car: usize, rng: &mut impl Rng) -> Option<V
 /// searching.
 pub fn plan_exit(world: &World, car: usize, rng: &mut impl Rng) -> Option<Vec<Task>> {
     let start = start_of(world, car)?;
-    let route = world.roads.route(start.next, world.roads.gate, false, 0.4, rng);
+    let route = world.roads.route(start.next, world.roads.gate, start.came(), false, 0.4, rng);
     if route.is_empty() {
         return None;
     }
     let mut centre = vec![start.point];
     centre.extend(route.iter().map(|&n| world.roads.points[n]));
-    let lane = lane_path(&centre, world.agents[car].style.lateral)?;
+    let lane = lane_path(&centre, world.agents[car].style.lateral, start.at)?;
     (!world.parked_in_the_way(car, &lane, world.agents[car].size)).then(|| vec![Task::Exit(lane), Task::Leave])
 }
 
@@ -319,5 +335,5 @@ pub fn start_of(world: &World, car: usize) -> Option<Start> {
     let point = [a.x, AISLE_Y[aisle]];
     let edge = world.roads.aisle_edge(aisle, a.x.clamp(crate::lot::COLUMN_X[0], crate::lot::AISLE_EAST_END));
     let next = if a.heading.cos() > 0.0 { edge.b } else { edge.a };
-    Some(Start { point, next, edge: Some(edge) })
+    Some(Start { point, next, edge: Some(edge), at: Some([a.x, a.y]) })
 }

@@ -240,6 +240,8 @@ impl World<'_> {
                 self.stall_taken[stall] = false;
             }
             self.stand(i);
+            // The new plan starts where the vehicle stands, at the start of its first path.
+            self.agents[i].s = 0.0;
             events.push(Event::Replan { car: i });
             return;
         }
