@@ -1,12 +1,14 @@
 //! The report shipped beside a trained model (`models/NAME/report.{json,md}`): the paper's
 //! Table I against the CV and EKF baselines with the ratios to the EKF, Table III (the ablation
-//! models), Table IV (context masking), Table V (agent counts), the data, the seeds, the training
-//! time and the commands that reproduce it.
+//! models), Table IV (context masking), Table V (agent counts), the mode probabilities tempered
+//! on the validation split, the data, the seeds, the training time and the commands that
+//! reproduce it.
 
 use crate::baselines::{ConstantVelocity, Ekf};
 use crate::eval::metrics::Summary;
+use crate::eval::probability::{CalibrationSummary, temperature};
 use crate::eval::report::{PredictorReport, Report, markdown, predictor_report};
-use crate::eval::{Group, evaluate};
+use crate::eval::{Evaluation, Group, evaluate};
 use crate::model::predictor::ModelPredictor;
 use crate::model::{Architecture, Components, DenoiserContext, ParkDiffusion};
 use crate::predict::Predictor;
@@ -88,8 +90,31 @@ pub struct ModelReport {
     /// The model with 1, 2, … denoising steps on the **validation** split, the table that
     /// chose its `inference_steps` (rows named by the steps).
     pub steps_on_val: Vec<Row>,
+    /// Per group: the mode probabilities with a temperature fitted on the validation split
+    /// (at the model's inference steps), scored on the test split before and after.
+    pub temperature: Vec<Tempering>,
     /// The commands that train the models and write this report again.
     pub reproduce: Vec<String>,
+}
+
+#[derive(Serialize)]
+pub struct Tempering {
+    pub group: Group,
+    pub temperature: f64,
+    pub before: CalibrationSummary,
+    pub after: CalibrationSummary,
+}
+
+/// Fits a temperature per group on `val` and scores it on `test`.
+fn tempering(val: &Evaluation, test: &Evaluation) -> Vec<Tempering> {
+    [Group::Vehicle, Group::Pedestrian, Group::All]
+        .into_iter()
+        .filter_map(|group| {
+            let index = val.probability.get(&group)?.fitted()?;
+            let on_test = test.probability.get(&group)?;
+            Some(Tempering { group, temperature: temperature(index), before: on_test.summary()?, after: on_test.summary_at(index)? })
+        })
+        .collect()
 }
 
 /// The Table III name of an architecture: its components, and the denoiser's context when it
@@ -156,7 +181,8 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
         return Err(Error::Invalid(format!("ablation {} was trained on other data than this set", other.dir.display())));
     }
     let name = "ParkDiffusion";
-    let predictors = [scored(set, &ConstantVelocity)?, scored(set, &Ekf)?, scored(set, &ModelPredictor::new(&main.model, name))?];
+    let on_test = evaluate(set, &ModelPredictor::new(&main.model, name), SplitName::Test, None)?;
+    let predictors = [scored(set, &ConstantVelocity)?, scored(set, &Ekf)?, predictor_report(name, &on_test)];
     all(&predictors[2])?;
     let ratios_to_ekf = [Group::Vehicle, Group::Pedestrian, Group::All]
         .into_iter()
@@ -175,11 +201,17 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
         let p = ModelPredictor { hide: percent / 100.0, ..ModelPredictor::new(&main.model, name) };
         masking.push(Row { name: format!("{percent}"), groups: scored(set, &p)?.groups });
     }
+    let shipped_steps = main.model.config.architecture.inference_steps;
+    let mut temperature = Vec::new();
     let steps_on_val = step_counts(main.model.config.architecture.leapfrog_steps)
         .into_iter()
         .map(|steps| {
             let p = ModelPredictor { steps, ..ModelPredictor::new(&main.model, name) };
-            Ok(Row { name: steps.to_string(), groups: predictor_report(name, &evaluate(set, &p, SplitName::Val, None)?).groups })
+            let on_val = evaluate(set, &p, SplitName::Val, None)?;
+            if steps == shipped_steps {
+                temperature = tempering(&on_val, &on_test);
+            }
+            Ok(Row { name: steps.to_string(), groups: predictor_report(name, &on_val).groups })
         })
         .collect::<Result<Vec<_>>>()?;
     let ablations = ablations
@@ -208,6 +240,7 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
         ablations,
         masking,
         steps_on_val,
+        temperature,
         reproduce,
     })
 }
@@ -304,6 +337,24 @@ pub fn report_markdown(r: &ModelReport) -> String {
     );
     for row in &r.steps_on_val {
         out += &format!("| {} |{}\n", row.name, summary_cells(&row.groups));
+    }
+    if !r.temperature.is_empty() {
+        out += "\n## Mode probabilities tempered on the validation split\n\n\
+                One temperature per group (p_k ∝ p_k^(1/T), chosen on a grid from 1/4 to 4 by the likelihood of \
+                the best mode on the validation split), scored on the test split.\n\n\
+                | agents | T | ECE as given | ECE tempered | brier-minFDE as given | brier-minFDE tempered |\n\
+                |---|---:|---:|---:|---:|---:|\n";
+        for t in &r.temperature {
+            out += &format!(
+                "| {} | {:.2} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
+                t.group.name(),
+                t.temperature,
+                t.before.ece,
+                t.after.ece,
+                t.before.brier_min_fde,
+                t.after.brier_min_fde
+            );
+        }
     }
     out += "\n## Reproduce\n\n```sh\n";
     for command in &r.reproduce {

@@ -108,9 +108,22 @@ fn the_model_report_holds_every_table() {
     assert!(report.model.parameters > 0 && report.model.weights_bytes > 4 * report.model.parameters as u64);
     assert_eq!(report.data.test_samples, set.of_split(SplitName::Test).count());
     assert_eq!(report.table_1.data.split, SplitName::Test, "published figures come from the test split");
+    // The temperature is fitted on validation and scored on test: its "as given" figures are the
+    // model's own on test.
+    let tempered = report.temperature.iter().find(|t| t.group == Group::All).expect("a temperature for all agents");
+    let given = report.table_1.predictors[2].probability.get(&Group::All).unwrap();
+    assert_eq!(tempered.before.ece, given.ece);
+    assert!((0.25..=4.0).contains(&tempered.temperature));
     let text = report_markdown(&report);
     let parts = ["Table I", "Table III", "Table IV", "Table V", "| 100 |", "the command", "minFDE along the rows"];
-    let new = ["brier-minFDE", "Feasibility of vehicle modes", "minJFDE", "By observed history steps", "| pedestrian | MR |"];
+    let new = [
+        "brier-minFDE",
+        "Feasibility of vehicle modes",
+        "minJFDE",
+        "By observed history steps",
+        "| pedestrian | MR |",
+        "tempered on the validation split",
+    ];
     for part in parts.into_iter().chain(new) {
         assert!(text.contains(part), "the report lacks {part}:\n{text}");
     }
