@@ -112,7 +112,12 @@ fn tempering(val: &Evaluation, test: &Evaluation) -> Vec<Tempering> {
         .filter_map(|group| {
             let index = val.probability.get(&group)?.fitted()?;
             let on_test = test.probability.get(&group)?;
-            Some(Tempering { group, temperature: temperature(index), before: on_test.summary()?, after: on_test.summary_at(index)? })
+            Some(Tempering {
+                group,
+                temperature: temperature(index),
+                before: on_test.summary()?,
+                after: on_test.summary_at(index)?,
+            })
         })
         .collect()
 }

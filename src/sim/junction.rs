@@ -18,7 +18,28 @@ pub struct Junction {
 struct Crossing {
     agent: usize,
     sweep: Vec<[Point; 4]>,
+    /// A box around the whole sweep (as made; it still holds what is left of it), a little
+    /// larger: a cheap test before the sweep's own footprints.
+    extent: [Point; 2],
     entered: bool,
+}
+
+impl Crossing {
+    fn new(agent: usize, sweep: Vec<[Point; 4]>) -> Crossing {
+        let mut extent = [[f64::MAX; 2], [f64::MIN; 2]];
+        for b in sweep.iter().map(bounds) {
+            for k in 0..2 {
+                extent[0][k] = extent[0][k].min(b[0][k] - 1e-6);
+                extent[1][k] = extent[1][k].max(b[1][k] + 1e-6);
+            }
+        }
+        Crossing { agent, sweep, extent, entered: false }
+    }
+
+    /// Whether the sweep meets any of `footprints`.
+    fn meets(&self, footprints: &[[Point; 4]]) -> bool {
+        footprints.iter().any(|f| boxes_meet(&self.extent, &bounds(f))) && sweeps_meet(&self.sweep, footprints)
+    }
 }
 
 impl Junction {
@@ -39,8 +60,8 @@ impl Junction {
     /// stop short of where others are crossing, even outside the junction's box. A sweep that
     /// already covers `here`, where `me` stands, does not hold it back: it drives on out of it.
     pub fn swept(&self, f: &[Point; 4], here: &[Point; 4], me: usize) -> bool {
-        let meets = |c: &Crossing, g: &[Point; 4]| sweeps_meet(&c.sweep, std::slice::from_ref(g));
-        self.crossings.iter().any(|c| c.agent != me && meets(c, f) && !meets(c, here))
+        let (f, here) = (std::slice::from_ref(f), std::slice::from_ref(here));
+        self.crossings.iter().any(|c| c.agent != me && c.meets(f) && !c.meets(here))
     }
 
     /// Whether a vehicle other than `me` is crossing with a sweep that meets `rect`.
@@ -89,10 +110,10 @@ impl World<'_> {
         let sweep: Vec<[Point; 4]> = (0..=((end - start) / 0.25) as usize).map(|k| body(start + k as f64 * 0.25, true)).collect();
         let junction = &self.junctions[j];
         if bold {
-            self.junctions[j].crossings.push(Crossing { agent: i, sweep, entered: false });
+            self.junctions[j].crossings.push(Crossing::new(i, sweep));
             return true;
         }
-        if junction.crossings.iter().any(|c| sweeps_meet(&c.sweep, &sweep)) {
+        if junction.crossings.iter().any(|c| c.meets(&sweep)) {
             return false;
         }
         if self.zones.iter().any(|z| z.alive && z.holder != i && boxes_meet(&z.rect, &rect)) {
@@ -109,7 +130,7 @@ impl World<'_> {
         if in_the_way || !self.exit_clear(i, path, exit) {
             return false;
         }
-        self.junctions[j].crossings.push(Crossing { agent: i, sweep, entered: false });
+        self.junctions[j].crossings.push(Crossing::new(i, sweep));
         true
     }
 
