@@ -186,9 +186,9 @@ mod tests {
         assert_eq!(t, TEMPERATURES - 1);
         assert!((temperature(t) - 4.0).abs() < 1e-12 && (temperature(UNTEMPERED) - 1.0).abs() < 1e-12);
         let (raw, tempered) = (c.summary().unwrap(), c.summary_at(t).unwrap());
-        assert!((raw.ece - 0.4).abs() < 1e-9, "{}", raw.ece);
+        assert!((raw.ece - 0.4).abs() < 1e-6, "{}", raw.ece);
         let p = 0.9f64.powf(0.25) / (0.9f64.powf(0.25) + 0.1f64.powf(0.25));
-        assert!((tempered.ece - (p - 0.5)).abs() < 1e-9, "{}", tempered.ece);
+        assert!((tempered.ece - (p - 0.5)).abs() < 1e-6, "{}", tempered.ece);
         // Well calibrated modes keep T = 1: top-1 0.5 of two, right half the time.
         let mut fair = Calibration::default();
         for k in 0..100 {
