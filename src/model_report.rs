@@ -161,10 +161,12 @@ fn scored(set: &SampleSet, p: &dyn Predictor) -> Result<PredictorReport> {
     Ok(predictor_report(&p.name(), &evaluate(set, p, SplitName::Test, None)?))
 }
 
-/// 1 and 2 steps, then every step up to the trained ones doubling.
-fn step_counts(trained: usize) -> Vec<usize> {
+/// 1 and 2 steps, then every step up to the trained ones doubling, and the shipped ones.
+fn step_counts(trained: usize, shipped: usize) -> Vec<usize> {
     let mut counts: Vec<usize> = std::iter::successors(Some(1), |s| Some(s * 2)).take_while(|&s| s < trained).collect();
-    counts.push(trained);
+    counts.extend([trained, shipped]);
+    counts.sort_unstable();
+    counts.dedup();
     counts
 }
 
@@ -206,19 +208,20 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
         let p = ModelPredictor { hide: percent / 100.0, ..ModelPredictor::new(&main.model, name) };
         masking.push(Row { name: format!("{percent}"), groups: scored(set, &p)?.groups });
     }
-    let shipped_steps = main.model.config.architecture.inference_steps;
-    let mut temperature = Vec::new();
-    let steps_on_val = step_counts(main.model.config.architecture.leapfrog_steps)
+    let architecture = &main.model.config.architecture;
+    let on_val = step_counts(architecture.leapfrog_steps, architecture.inference_steps)
         .into_iter()
         .map(|steps| {
             let p = ModelPredictor { steps, ..ModelPredictor::new(&main.model, name) };
-            let on_val = evaluate(set, &p, SplitName::Val, None)?;
-            if steps == shipped_steps {
-                temperature = tempering(&on_val, &on_test);
-            }
-            Ok(Row { name: steps.to_string(), groups: predictor_report(name, &on_val).groups })
+            Ok((steps, evaluate(set, &p, SplitName::Val, None)?))
         })
         .collect::<Result<Vec<_>>>()?;
+    let temperature = on_val
+        .iter()
+        .find(|(steps, _)| *steps == architecture.inference_steps)
+        .map_or_else(Vec::new, |(_, e)| tempering(e, &on_test));
+    let steps_on_val =
+        on_val.iter().map(|(steps, e)| Row { name: steps.to_string(), groups: predictor_report(name, e).groups }).collect();
     let ablations = ablations
         .iter()
         .map(|t| {

@@ -115,7 +115,10 @@ impl Calibration {
 
     /// The index of the grid temperature under which the best modes are most likely.
     pub fn fitted(&self) -> Option<usize> {
-        (self.agents > 0).then(|| (0..TEMPERATURES).min_by(|&a, &b| self.at[a].nll.total_cmp(&self.at[b].nll)))?
+        if self.agents == 0 {
+            return None;
+        }
+        (0..TEMPERATURES).min_by(|&a, &b| self.at[a].nll.total_cmp(&self.at[b].nll))
     }
 
     /// Means under grid temperature `index`; `None` for an empty group.

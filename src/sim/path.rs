@@ -186,15 +186,23 @@ impl Path {
     }
 }
 
+/// The circle through a rectangle's corners: its centre and radius.
+pub fn circle(r: &[Point; 4]) -> (Point, f64) {
+    let centre = [(r[0][0] + r[2][0]) / 2.0, (r[0][1] + r[2][1]) / 2.0];
+    (centre, ((r[0][0] - r[2][0]).powi(2) + (r[0][1] - r[2][1]).powi(2)).sqrt() / 2.0)
+}
+
+/// Whether two circles meet. Squared, without libm's hypot (most of the simulator's time went
+/// there), and with a little slack: only a cheap test before an exact one, it must never rule
+/// out an overlap.
+pub fn circles_meet((a, ra): (Point, f64), (b, rb): (Point, f64)) -> bool {
+    let reach = ra + rb;
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) <= reach * reach * (1.0 + 1e-9) + 1e-12
+}
+
 /// A cheap test that two quadrilaterals may overlap: their bounding circles meet.
 pub fn near(a: &[Point; 4], b: &[Point; 4]) -> bool {
-    // Squared, without libm's hypot (most of the simulator's time went there), and with a little
-    // slack: only a cheap test before the exact one, it must never rule out an overlap.
-    let c = |r: &[Point; 4]| [(r[0][0] + r[2][0]) / 2.0, (r[0][1] + r[2][1]) / 2.0];
-    let rad = |r: &[Point; 4]| ((r[0][0] - r[2][0]).powi(2) + (r[0][1] - r[2][1]).powi(2)).sqrt() / 2.0;
-    let (ca, cb) = (c(a), c(b));
-    let reach = rad(a) + rad(b);
-    (ca[0] - cb[0]).powi(2) + (ca[1] - cb[1]).powi(2) <= reach * reach * (1.0 + 1e-9) + 1e-12
+    circles_meet(circle(a), circle(b))
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@
 //!   such a claim, wait for vehicles about to pass, and step around standing ones ([`super::walk`]).
 
 use super::junction::Junction;
-use super::path::{Path, Pose, near};
+use super::path::{Path, Pose, circle, circles_meet, near};
 use super::roads::Roads;
 use super::statics::{Statics, bounds};
 use super::style::Style;
@@ -394,12 +394,8 @@ impl World<'_> {
     /// Whether `f` would overlap another active agent (or, for pedestrians, a static outline).
     pub(super) fn collides(&self, i: usize, f: &[Point; 4], with_statics: bool) -> bool {
         // Agents too far away to touch `f` are passed over before their footprints are made.
-        let centre = [(f[0][0] + f[2][0]) / 2.0, (f[0][1] + f[2][1]) / 2.0];
-        let reach = ((f[0][0] - f[2][0]).powi(2) + (f[0][1] - f[2][1]).powi(2)).sqrt() / 2.0;
-        let close = |a: &Agent| {
-            let r = reach + (a.size[0] * a.size[0] + a.size[1] * a.size[1]).sqrt() / 2.0;
-            (a.x - centre[0]).powi(2) + (a.y - centre[1]).powi(2) <= r * r * (1.0 + 1e-9) + 1e-12
-        };
+        let around = circle(f);
+        let close = |a: &Agent| circles_meet(around, ([a.x, a.y], (a.size[0] * a.size[0] + a.size[1] * a.size[1]).sqrt() / 2.0));
         let others = self.agents.iter().enumerate().filter(|(j, a)| *j != i && a.active && close(a));
         others.map(|(_, a)| a.footprint()).any(|o| near(f, &o) && rectangles_overlap(f, &o))
             || (with_statics && self.statics.hits(f))
