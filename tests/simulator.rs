@@ -210,15 +210,16 @@ fn the_tracker_jitters_what_it_records_and_a_seed_still_fixes_it() {
     assert!((0.02..0.2).contains(&mean), "mean tracking error {mean:.3} m");
 }
 
-/// Recording DJI_0010 of the default set: the busiest of its ten, where drivers give up on stalls,
-/// plan again mid-aisle and turn round, all of which once made vehicles jump or collide.
-fn busiest_whole() -> (Recording, parkdiffusion::sim::SimStats) {
-    simulate_recording(&SimConfig { tracker_noise: false, ..SimConfig::default() }, 9)
+/// Recording `index` of the default set, whole and recorded exactly.
+fn whole(index: usize) -> (Recording, parkdiffusion::sim::SimStats) {
+    simulate_recording(&SimConfig { tracker_noise: false, ..SimConfig::default() }, index)
 }
 
 #[test]
 fn drivers_who_plan_again_move_on_from_where_they_stand() {
-    let (rec, stats) = busiest_whole();
+    // DJI_0030, where many drivers give up on stalls, plan again mid-aisle and turn round, all
+    // of which once made vehicles jump or collide.
+    let (rec, stats) = whole(29);
     assert!(stats.impatient + stats.searches_given_up + stats.turned_round >= 10, "too few plans made again: {stats:?}");
     for t in rec.tracks.iter().filter(|t| t.agent_type.class() == Class::Vehicle) {
         for (k, w) in t.states.windows(2).enumerate() {
@@ -249,4 +250,41 @@ fn a_crowd_of_pedestrians_does_not_lock_the_lot() {
     let (_, stats) = simulate_recording(&SimConfig { tracker_noise: false, ..SimConfig::default() }, 14);
     assert!(stats.pedestrians >= 100, "not the crowd this test needs: {stats:?}");
     assert!(stats.arrivals >= 15, "only {} vehicles got in: {stats:?}", stats.arrivals);
+}
+
+#[test]
+fn nobody_creeps_on_a_clear_way_or_shuffles_on_the_spot() {
+    // Drivers held up by pedestrians creep on, but only while the pedestrians are in the way
+    // (once, a driver who had crept went on at 0.2 m/s to the end of its path: 74 % of moving
+    // vehicle frames were a creep); a pedestrian who stands stands, rather than stepping to and
+    // fro every frame (once 25 % of standing frames recorded walking speed).
+    // DJI_0010: the busiest recording of its ten.
+    let (rec, _) = whole(9);
+    let (mut moving, mut creeping, mut standing, mut shuffling) = (0usize, 0usize, 0usize, 0usize);
+    for t in &rec.tracks {
+        let s = &t.states;
+        match t.agent_type.class() {
+            Class::Vehicle => {
+                moving += s.iter().filter(|s| s.speed.abs() > 0.02).count();
+                creeping += s.iter().filter(|s| (0.02..=0.25).contains(&s.speed.abs())).count();
+            }
+            Class::Pedestrian => {
+                for w in s.windows(25) {
+                    if (w[24].x - w[0].x).hypot(w[24].y - w[0].y) < 0.2 {
+                        standing += 1;
+                        shuffling += (w[12].speed.abs() > 0.5) as usize;
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    let creep = creeping as f64 / moving.max(1) as f64;
+    assert!(creep < 0.25, "{:.1} % of moving vehicle frames at a creep", 100.0 * creep);
+    let shuffle = shuffling as f64 / standing.max(1) as f64;
+    assert!(
+        standing > 1000 && shuffle < 0.08,
+        "{:.1} % of {standing} standing pedestrian frames at walking speed",
+        100.0 * shuffle
+    );
 }

@@ -10,7 +10,7 @@ use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
 /// Braking beyond the driver's comfortable rate, when something appears close ahead, m/s².
 pub const MAX_BRAKE: f64 = 4.0;
 /// Largest lateral acceleration a vehicle accepts in a curve, m/s².
-const LATERAL: f64 = 1.5;
+const LATERAL: f64 = 2.0;
 /// Speed of a vehicle edging past pedestrians who do not make way, m/s: slow enough to stop
 /// within one frame inside the acceleration limit.
 const CREEP: f64 = 0.2;
@@ -35,11 +35,14 @@ impl World<'_> {
         if stop_at_end {
             target = target.min((2.0 * brake * (length - s)).sqrt());
         }
-        let creep = self.agents[i].stuck > PATIENCE;
+        // Held up by pedestrians beyond the patience, a driver creeps on past them — but only
+        // while they are still in the way: once the way is clear the driver drives on.
+        let mut block = self.blocked_at(i, path, s, ahead, false);
+        let creep = self.agents[i].stuck > PATIENCE && block.is_some_and(|(_, ped)| ped);
         if creep {
             target = target.min(CREEP);
+            block = self.blocked_at(i, path, s, ahead, true);
         }
-        let block = self.blocked_at(i, path, s, ahead, creep);
         // Drivers differ in how far before a pedestrian they stop.
         if let Some((d, ped)) = block {
             let keep = if ped { margin } else { 1.0 };

@@ -69,7 +69,7 @@ impl Default for SimConfig {
             seed: 2026,
             warmup_s: 120.0,
             arrivals_per_min: 6.0,
-            departures_per_min: 1.2,
+            departures_per_min: 0.5,
             walkers_per_min: 5.5,
             spread: 2.2,
             tracker_noise: true,

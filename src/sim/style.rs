@@ -45,8 +45,8 @@ impl Style {
         let cruise = Normal::new(5.0f64, 1.2).expect("valid normal").sample(&mut own).clamp(2.0, 8.0);
         Style {
             cruise,
-            accel: own.random_range(0.6..1.6),
-            brake: own.random_range(0.9..2.2),
+            accel: own.random_range(0.8..2.0),
+            brake: own.random_range(1.2..2.8),
             // Never so near the centre that a car's sweep at a junction reaches the opposite lane.
             lateral: Normal::new(1.45f64, 0.15).expect("valid normal").sample(&mut own).clamp(1.2, 1.8),
             margin: own.random_range(1.0..4.5),

@@ -54,15 +54,28 @@ impl World<'_> {
         let target = speed.min(style.desired(DT, true)).min((2.0 * brake * (path.length() - s)).sqrt().max(0.2));
         let v_new = if target > v { (v + accel * DT).min(target) } else { (v - 2.0 * brake * DT).max(target) };
         let s_new = (s + v_new * DT).min(path.length());
-        let toward_path = if (offset - home).abs() < 0.03 { home } else { offset - 0.03 * (offset - home).signum() };
+        // Back towards the line only once some way past what was stepped round.
+        let aside = self.agents[i].aside;
+        let toward_path = if aside > 0.0 {
+            offset
+        } else if (offset - home).abs() < 0.03 {
+            home
+        } else {
+            offset - 0.03 * (offset - home).signum()
+        };
         let side = if offset == home { -1.0 } else { (offset - home).signum() };
         let back = if self.agents[i].stuck > 2.0 { (s - 0.04).max(0.0) } else { s };
-        let candidates =
-            [(s_new, toward_path), (s_new, offset), (s, offset + 0.05 * side), (s, offset - 0.05 * side), (back, offset)];
-        let free = candidates.into_iter().filter(|(_, o)| o.abs() <= SIDESTEP).find(|&(at, o)| {
+        let inward = if aside > 0.0 { offset } else { offset - 0.05 * side };
+        let candidates = [(s_new, toward_path), (s_new, offset), (s, offset + 0.05 * side), (s, inward), (back, offset)];
+        let free = candidates.into_iter().enumerate().filter(|(_, (_, o))| o.abs() <= SIDESTEP).find(|&(_, (at, o))| {
             let (x, y, h) = place(at, o);
             let f = rectangle(x, y, h, size[0], size[1]);
             !self.collides(i, &f, true) && !overlaps(&f, &keep_out)
+        });
+        let free = free.map(|(k, (at, o))| {
+            let a = &mut self.agents[i];
+            a.aside = if (2..4).contains(&k) && o != offset { 1.5 } else { (aside - DT).max(0.0) };
+            (at, o)
         });
         let Some((s_new, o)) = free else {
             self.stand(i);

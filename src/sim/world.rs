@@ -80,6 +80,9 @@ pub struct Agent {
     /// shift they come back to (beside a companion in a group).
     pub offset: f64,
     pub home: f64,
+    /// Pedestrians: seconds left during which one who stepped aside keeps to the new line
+    /// rather than stepping straight back (which would make it shuffle to and fro on the spot).
+    pub aside: f64,
     /// Seconds spent unable to move along the current path: held up by pedestrians (`stuck`),
     /// and by anything at all (`held`, vehicles).
     pub stuck: f64,
@@ -114,6 +117,7 @@ impl Agent {
             style,
             offset: 0.0,
             home: 0.0,
+            aside: 0.0,
             stuck: 0.0,
             held: 0.0,
             claim: Vec::new(),
