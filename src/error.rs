@@ -42,8 +42,16 @@ impl Error {
 }
 
 /// Reads a whole file, naming it on failure.
+/// The bytes of a file; a file whose name ends in `.gz` is decompressed.
 pub fn read_file(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|e| Error::io(path, e))
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    if path.extension().is_none_or(|e| e != "gz") {
+        return Ok(bytes);
+    }
+    let mut out = Vec::with_capacity(bytes.len() * 5);
+    std::io::Read::read_to_end(&mut flate2::read::MultiGzDecoder::new(bytes.as_slice()), &mut out)
+        .map_err(|e| Error::format(path, "gzip stream", format!("cannot be decompressed: {e}")))?;
+    Ok(out)
 }
 
 /// Reads a JSON file into `T`, naming the file, field, line and column of any error.

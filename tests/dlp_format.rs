@@ -1,7 +1,7 @@
 //! The DLP reader and writer: a written recording reads back identically, and broken files give
 //! errors that name the file, the token and the field — never a panic.
 
-use parkdiffusion::formats::dlp::{read_recording, write_recording};
+use parkdiffusion::formats::dlp::{read_recording, recording_names, write_recording, write_recording_gzip};
 use parkdiffusion::scene::AgentType;
 use parkdiffusion::sim::{SimConfig, simulate_recording};
 use serde_json::Value;
@@ -57,6 +57,31 @@ fn written_recordings_read_back_identically() {
     assert!(rec.tracks.iter().flat_map(|t| &t.states).any(|s| s.speed < -0.1), "the simulator should reverse");
     let instances: Value = serde_json::from_str(&std::fs::read_to_string(file(&dir, &rec.name, "instances")).unwrap()).unwrap();
     assert!(instances.as_object().unwrap().values().all(|i| i["speed"].as_f64().unwrap() >= 0.0));
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn gzip_compressed_recordings_read_as_the_plain_ones() {
+    let (rec, _) = simulate_recording(&small(), 0);
+    let dir = std::env::temp_dir().join(format!("pd-dlp-gzip-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    write_recording_gzip(&dir, &rec).unwrap();
+    let packed: u64 = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().metadata().unwrap().len()).sum();
+    assert!(!file(&dir, &rec.name, "instances").exists() && recording_names(&dir).unwrap() == vec![rec.name.clone()]);
+    assert_eq!(read_recording(&dir, &rec.name).unwrap().0, rec);
+    write_recording(&dir, &rec).unwrap();
+    let plain: u64 = ["scene", "frames", "agents", "instances", "obstacles"]
+        .iter()
+        .map(|k| std::fs::metadata(file(&dir, &rec.name, k)).unwrap().len())
+        .sum();
+    assert!(packed * 3 < plain, "compressed {packed} bytes, plain {plain}");
+    // A compressed file cut short is named, with what is wrong with it.
+    std::fs::remove_file(file(&dir, &rec.name, "agents")).unwrap();
+    let path = dir.join(format!("{}_agents.json.gz", rec.name));
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+    let e = error_of(&dir, &rec.name);
+    assert!(e.contains("_agents.json.gz") && e.contains("decompressed"), "{e}");
     std::fs::remove_dir_all(dir).unwrap();
 }
 

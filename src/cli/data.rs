@@ -9,11 +9,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// `parkdiffusion simulate`.
-pub fn simulate(out: &Path, recordings: usize, minutes: Option<f64>, seed: u64) -> Result<()> {
+pub fn simulate(out: &Path, recordings: usize, minutes: Option<f64>, seed: u64, gzip: bool) -> Result<()> {
     let defaults = SimConfig::default();
     let cfg = SimConfig { recordings, minutes: minutes.unwrap_or(defaults.minutes), seed, ..defaults };
     let start = Instant::now();
-    let stats = run_simulation(&cfg, out)?;
+    let stats = run_simulation(&cfg, out, gzip)?;
     let sum = |f: fn(&parkdiffusion::sim::SimStats) -> usize| stats.iter().map(f).sum::<usize>();
     println!(
         "wrote {recordings} recordings to {} in {:.1} s: {} arrivals, {} departures, {} pedestrians, {} turned away, {} hard stops, {} pedestrians gave up, {} arrivals still waiting at the gate at the end, {} agents stalled at the end, {} searches ({} given up), {} drivers out of patience, {} turned round at a dead end",

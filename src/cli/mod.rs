@@ -63,6 +63,10 @@ enum Command {
         minutes: Option<f64>,
         #[arg(long, default_value_t = 2026)]
         seed: u64,
+        /// Write the files gzip-compressed (`.json.gz`, about a fifth of the size; every command
+        /// reads them as they are).
+        #[arg(long)]
+        gzip: bool,
     },
     /// Summarise what a reader finds in a data directory (or table file).
     Inspect {
@@ -221,7 +225,7 @@ enum Command {
 
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Simulate { out, recordings, minutes, seed } => data::simulate(&out, recordings, minutes, seed),
+        Command::Simulate { out, recordings, minutes, seed, gzip } => data::simulate(&out, recordings, minutes, seed, gzip),
         Command::Inspect { dir, source, json } => inspect::run(dir, &source, Output(json.as_deref())),
         Command::Samples { source, out, json } => samples::run(&source, &out, Output(json.as_deref())),
         Command::Report { model, ablations, configs, samples } => report::run(&model, &ablations, &configs, samples),

@@ -1,4 +1,5 @@
-//! The built-in data set: the simulated Dragon Lake recordings in `data/dlp-sim`, made on demand.
+//! The built-in data set: the simulated Dragon Lake recordings in `data/dlp-sim` (DLP files,
+//! gzip-compressed), made on demand.
 //! A command simulates only the recordings it needs (a server showing the validation split needs
 //! three of the thirty), and a manifest beside them lists the recordings that were written whole,
 //! with the size of each of their files, the simulator's version and its configuration (seed
@@ -37,7 +38,7 @@ fn files_of(dir: &Path, name: &str) -> BTreeMap<String, u64> {
         .filter_map(|e| e.ok())
         .filter_map(|e| {
             let file = e.file_name().to_string_lossy().to_string();
-            let ours = file.starts_with(&prefix) && file.ends_with(".json");
+            let ours = file.starts_with(&prefix) && (file.ends_with(".json") || file.ends_with(".json.gz"));
             Some((file, e.metadata().ok()?.len())).filter(|_| ours)
         })
         .collect()
@@ -107,7 +108,9 @@ pub fn ensure_with(dir: &Path, wanted: &[String], config: &SimConfig) -> Result<
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     eprintln!("simulating {} recordings of the built-in Dragon Lake set into {} …", missing.len(), dir.display());
     let manifest = std::sync::Mutex::new(manifest);
-    simulate_some(&config, &missing, dir, |index| {
+    // Kept compressed: a fifth of the disk, and the samples cached beside them are what
+    // commands read again.
+    simulate_some(&config, &missing, dir, true, |index| {
         let mut manifest = manifest.lock().unwrap_or_else(|e| e.into_inner());
         let name = recording_name(index);
         manifest.files.extend(files_of(dir, &name));
@@ -126,7 +129,8 @@ fn clear(dir: &Path) -> Result<()> {
     };
     for entry in entries.filter_map(|e| e.ok()) {
         let name = entry.file_name().to_string_lossy().to_string();
-        let ours = name.starts_with("DJI_") && name.ends_with(".json") || name.starts_with("samples") || name == MANIFEST;
+        let dlp = name.ends_with(".json") || name.ends_with(".json.gz");
+        let ours = name.starts_with("DJI_") && dlp || name.starts_with("samples") || name == MANIFEST;
         if ours {
             std::fs::remove_file(entry.path()).map_err(|e| Error::io(&entry.path(), e))?;
         }

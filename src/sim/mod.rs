@@ -108,18 +108,20 @@ pub fn recording_name(index: usize) -> String {
     format!("DJI_{:04}", index + 1)
 }
 
-/// Simulates `cfg.recordings` recordings in parallel and writes them to `out` as DLP files.
-pub fn simulate(cfg: &SimConfig, out: &FsPath) -> Result<Vec<SimStats>> {
+/// Simulates `cfg.recordings` recordings in parallel and writes them to `out` as DLP files
+/// (gzip-compressed when `gzip`).
+pub fn simulate(cfg: &SimConfig, out: &FsPath, gzip: bool) -> Result<Vec<SimStats>> {
     let all: Vec<usize> = (0..cfg.recordings).collect();
-    simulate_some(cfg, &all, out, |_| Ok(()))
+    simulate_some(cfg, &all, out, gzip, |_| Ok(()))
 }
 
 /// Simulates recordings `indices` of `cfg` in parallel (with a progress bar), writes each to
-/// `out` as DLP files and then calls `written` with its index.
+/// `out` as DLP files (gzip-compressed when `gzip`) and then calls `written` with its index.
 pub fn simulate_some(
     cfg: &SimConfig,
     indices: &[usize],
     out: &FsPath,
+    gzip: bool,
     written: impl Fn(usize) -> Result<()> + Sync,
 ) -> Result<Vec<SimStats>> {
     use rayon::prelude::*;
@@ -131,7 +133,11 @@ pub fn simulate_some(
         .par_iter()
         .map(|&i| {
             let (rec, stats) = simulate_recording(cfg, i);
-            crate::formats::dlp::write_recording(out, &rec)?;
+            if gzip {
+                crate::formats::dlp::write_recording_gzip(out, &rec)?;
+            } else {
+                crate::formats::dlp::write_recording(out, &rec)?;
+            }
             written(i)?;
             bar.inc(1);
             Ok(stats)

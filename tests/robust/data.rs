@@ -22,7 +22,9 @@ fn the_built_in_set_is_completed_when_a_recording_is_cut_short_or_missing() {
     let _ = std::fs::remove_dir_all(&dir);
     let names = ["DJI_0001".to_string(), "DJI_0002".to_string()];
     ensure_with(&dir, &names, &small()).unwrap();
-    let instances = dir.join("DJI_0001_instances.json");
+    let instances = dir.join("DJI_0001_instances.json.gz");
+    // The built-in set is kept compressed.
+    assert!(!dir.join("DJI_0001_instances.json").exists());
     let whole = size(&instances);
     // Cut short after it was written (a disk that filled up, a copy interrupted): simulated again.
     let file = std::fs::OpenOptions::new().write(true).open(&instances).unwrap();
@@ -31,13 +33,13 @@ fn the_built_in_set_is_completed_when_a_recording_is_cut_short_or_missing() {
     ensure_with(&dir, &names, &small()).unwrap();
     assert_eq!(size(&instances), whole);
     // A file removed: the same.
-    std::fs::remove_file(dir.join("DJI_0002_agents.json")).unwrap();
+    std::fs::remove_file(dir.join("DJI_0002_agents.json.gz")).unwrap();
     ensure_with(&dir, &names, &small()).unwrap();
-    assert!(dir.join("DJI_0002_agents.json").exists());
+    assert!(dir.join("DJI_0002_agents.json.gz").exists());
     // Another configuration (here another seed) is not this set: all of it is simulated again.
     let other = SimConfig { seed: 99, ..small() };
     ensure_with(&dir, &names[..1], &other).unwrap();
-    assert!(!dir.join("DJI_0002_scene.json").exists(), "the recordings of the other configuration are removed");
+    assert!(!dir.join("DJI_0002_scene.json.gz").exists(), "the recordings of the other configuration are removed");
     std::fs::remove_dir_all(dir).unwrap();
 }
 

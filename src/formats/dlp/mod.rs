@@ -1,6 +1,7 @@
 //! The Dragon Lake Parking (DLP) JSON layout: per recording `DJI_00NN`, five
 //! files — `_scene.json` (one object) and `_frames`, `_agents`, `_instances`, `_obstacles`
 //! (objects keyed by 40-hex tokens, linked by `prev`/`next`, `""` marking an end). 25 Hz frames.
+//! Any of the files may be gzip-compressed (`.json.gz`): the built-in set is kept that way.
 //!
 //! The files store `speed` as an absolute value; the reader recovers its sign from the heading
 //! and the displacement (backward difference, so no later frame is consulted), because the paper
@@ -11,19 +12,31 @@ mod read;
 mod write;
 
 pub use read::{ReadReport, read_dir, read_recording};
-pub use write::write_recording;
+pub use write::{write_recording, write_recording_gzip};
 
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The path of one of a recording's five files.
-fn file_of(dir: &Path, name: &str, kind: &str) -> PathBuf {
-    dir.join(format!("{name}_{kind}.json"))
+/// The path of one of a recording's five files, as written: gzip-compressed (`.json.gz`) or not.
+fn file_of(dir: &Path, name: &str, kind: &str, gzip: bool) -> PathBuf {
+    dir.join(format!("{name}_{kind}.json{}", if gzip { ".gz" } else { "" }))
 }
 
-/// The names of the recordings in `dir`: every `NAME_scene.json`, sorted.
+/// The path of one of a recording's five files to read: `.json`, or `.json.gz` when only that
+/// is there (the error then names the `.json` it looked for first).
+fn found(dir: &Path, name: &str, kind: &str) -> PathBuf {
+    let plain = file_of(dir, name, kind, false);
+    let packed = file_of(dir, name, kind, true);
+    if !plain.exists() && packed.exists() { packed } else { plain }
+}
+
+/// The names of the recordings in `dir`: every `NAME_scene.json` (or `.json.gz`), sorted.
 pub fn recording_names(dir: &Path) -> crate::Result<Vec<String>> {
-    super::names_before(dir, "_scene.json")
+    let mut names = super::names_before(dir, "_scene.json")?;
+    names.extend(super::names_before(dir, "_scene.json.gz")?);
+    names.sort();
+    names.dedup();
+    Ok(names)
 }
 
 // Records as they appear in the files. Fields are optional here so that a missing one is reported

@@ -1,7 +1,7 @@
 //! Reads the five DLP files of a recording into a [`Recording`], following token links and
 //! checking every field; each error names the file, the token and the field.
 
-use super::{AgentRec, FrameRec, InstanceRec, ObstacleRec, SceneRec, file_of, recording_names};
+use super::{AgentRec, FrameRec, InstanceRec, ObstacleRec, SceneRec, found, recording_names};
 use crate::scene::{AgentType, Obstacle, Recording, State, Track};
 use crate::{Error, Result};
 use serde::de::DeserializeOwned;
@@ -89,14 +89,14 @@ fn lookup<'a, T>(records: &'a HashMap<String, T>, token: &str, file: &Path, from
 /// Reads the recording `name` from `dir`.
 pub fn read_recording(dir: &Path, name: &str) -> Result<(Recording, ReadReport)> {
     let mut report = ReadReport::default();
-    let scene_path = file_of(dir, name, "scene");
+    let scene_path = found(dir, name, "scene");
     let scene: SceneRec = crate::error::read_json(&scene_path)?;
     let at = At { file: &scene_path, token: scene.scene_token.as_deref().unwrap_or("(scene)") };
     let (frame_times, frame_index) = read_frames(dir, name, &scene, &at, &mut report)?;
 
-    let agents_path = file_of(dir, name, "agents");
+    let agents_path = found(dir, name, "agents");
     let agents: HashMap<String, AgentRec> = parse_keyed(&agents_path)?;
-    let instances_path = file_of(dir, name, "instances");
+    let instances_path = found(dir, name, "instances");
     let instances: HashMap<String, InstanceRec> = parse_keyed(&instances_path)?;
     let mut tracks = Vec::new();
     let mut linked = 0;
@@ -109,7 +109,7 @@ pub fn read_recording(dir: &Path, name: &str) -> Result<(Recording, ReadReport)>
     }
     report.unlinked_instances = instances.len().saturating_sub(linked);
 
-    let obstacles_path = file_of(dir, name, "obstacles");
+    let obstacles_path = found(dir, name, "obstacles");
     let obstacle_recs: HashMap<String, ObstacleRec> = parse_keyed(&obstacles_path)?;
     let mut obstacles = Vec::new();
     for token in at.req(scene.obstacles, "obstacles")? {
@@ -145,7 +145,7 @@ fn read_frames(
     at: &At,
     report: &mut ReadReport,
 ) -> Result<(Vec<f64>, HashMap<String, usize>)> {
-    let path = file_of(dir, name, "frames");
+    let path = found(dir, name, "frames");
     let frames: HashMap<String, FrameRec> = parse_keyed(&path)?;
     let mut times: Vec<f64> = Vec::new();
     let mut index = HashMap::new();

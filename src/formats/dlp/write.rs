@@ -14,20 +14,33 @@ fn token(name: &str, kind: &str, index: &[usize]) -> String {
     h.digest().to_string()
 }
 
-/// Writes `records` as one JSON object keyed by token, without building it in memory.
-fn write_keyed<T: Serialize>(path: &Path, records: impl Iterator<Item = (String, T)>) -> Result<()> {
+/// Writes file `path` (gzip-compressed, fast, when `gzip`) with `body`, atomically.
+fn write_file(path: &Path, gzip: bool, body: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
     let mut out = crate::error::AtomicFile::create(path)?;
     let io = |e: std::io::Error| Error::io(path, e);
-    out.write_all(b"{").map_err(io)?;
-    for (i, (tok, rec)) in records.enumerate() {
-        if i > 0 {
-            out.write_all(b",").map_err(io)?;
-        }
-        write!(out, "\"{tok}\":").map_err(io)?;
-        serde_json::to_writer(&mut out, &rec).map_err(|e| io(e.into()))?;
+    if gzip {
+        let mut packed = flate2::write::GzEncoder::new(&mut out, flate2::Compression::fast());
+        body(&mut packed).map_err(io)?;
+        packed.finish().map_err(io)?;
+    } else {
+        body(&mut out).map_err(io)?;
     }
-    out.write_all(b"}").map_err(io)?;
     out.commit()
+}
+
+/// Writes `records` as one JSON object keyed by token, without building it in memory.
+fn write_keyed<T: Serialize>(path: &Path, gzip: bool, records: impl Iterator<Item = (String, T)>) -> Result<()> {
+    write_file(path, gzip, |out| {
+        out.write_all(b"{")?;
+        for (i, (tok, rec)) in records.enumerate() {
+            if i > 0 {
+                out.write_all(b",")?;
+            }
+            write!(out, "\"{tok}\":")?;
+            serde_json::to_writer(&mut *out, &rec)?;
+        }
+        out.write_all(b"}")
+    })
 }
 
 fn link(tokens: &[String], i: usize, step: isize) -> String {
@@ -36,6 +49,15 @@ fn link(tokens: &[String], i: usize, step: isize) -> String {
 
 /// Writes `rec` into `dir` as `NAME_{scene,frames,agents,instances,obstacles}.json`.
 pub fn write_recording(dir: &Path, rec: &Recording) -> Result<()> {
+    write_as(dir, rec, false)
+}
+
+/// [`write_recording`] with every file gzip-compressed (`.json.gz`, about a fifth of the size).
+pub fn write_recording_gzip(dir: &Path, rec: &Recording) -> Result<()> {
+    write_as(dir, rec, true)
+}
+
+fn write_as(dir: &Path, rec: &Recording, gzip: bool) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let name = rec.name.as_str();
     let scene_token = token(name, "scene", &[]);
@@ -76,7 +98,7 @@ pub fn write_recording(dir: &Path, rec: &Recording) -> Result<()> {
         };
         (frame_tokens[i].clone(), rec)
     });
-    write_keyed(&file_of(dir, name, "frames"), frames)?;
+    write_keyed(&file_of(dir, name, "frames", gzip), gzip, frames)?;
 
     let agents = rec.tracks.iter().enumerate().map(|(a, t)| {
         let rec = AgentRec {
@@ -89,7 +111,7 @@ pub fn write_recording(dir: &Path, rec: &Recording) -> Result<()> {
         };
         (agent_tokens[a].clone(), rec)
     });
-    write_keyed(&file_of(dir, name, "agents"), agents)?;
+    write_keyed(&file_of(dir, name, "agents", gzip), gzip, agents)?;
 
     let instances = rec.tracks.iter().enumerate().flat_map(|(a, t)| {
         let (tokens, agent, frames) = (&instance_tokens[a], &agent_tokens[a], &frame_tokens);
@@ -110,7 +132,7 @@ pub fn write_recording(dir: &Path, rec: &Recording) -> Result<()> {
             (tokens[k].clone(), rec)
         })
     });
-    write_keyed(&file_of(dir, name, "instances"), instances)?;
+    write_keyed(&file_of(dir, name, "instances", gzip), gzip, instances)?;
 
     let obstacles = rec.obstacles.iter().enumerate().map(|(i, o)| {
         let rec = ObstacleRec {
@@ -123,10 +145,7 @@ pub fn write_recording(dir: &Path, rec: &Recording) -> Result<()> {
         };
         (obstacle_tokens[i].clone(), rec)
     });
-    write_keyed(&file_of(dir, name, "obstacles"), obstacles)?;
+    write_keyed(&file_of(dir, name, "obstacles", gzip), gzip, obstacles)?;
     // The scene file last: recordings are listed by it, so one cut short is never listed.
-    let path = file_of(dir, name, "scene");
-    let mut out = crate::error::AtomicFile::create(&path)?;
-    serde_json::to_writer(&mut out, &scene).map_err(|e| Error::io(&path, e.into()))?;
-    out.commit()
+    write_file(&file_of(dir, name, "scene", gzip), gzip, |out| Ok(serde_json::to_writer(out, &scene)?))
 }
