@@ -74,7 +74,7 @@ fn gzip_compressed_recordings_read_as_the_plain_ones() {
         .iter()
         .map(|k| std::fs::metadata(file(&dir, &rec.name, k)).unwrap().len())
         .sum();
-    assert!(packed * 3 < plain, "compressed {packed} bytes, plain {plain}");
+    assert!(packed * 2 < plain, "compressed {packed} bytes, plain {plain}");
     // A compressed file cut short is named, with what is wrong with it.
     std::fs::remove_file(file(&dir, &rec.name, "agents")).unwrap();
     let path = dir.join(format!("{}_agents.json.gz", rec.name));

@@ -63,7 +63,7 @@ enum Command {
         minutes: Option<f64>,
         #[arg(long, default_value_t = 2026)]
         seed: u64,
-        /// Write the files gzip-compressed (`.json.gz`, about a fifth of the size; every command
+        /// Write the files gzip-compressed (`.json.gz`, about a third of the size; every command
         /// reads them as they are).
         #[arg(long)]
         gzip: bool,

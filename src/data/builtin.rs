@@ -108,7 +108,7 @@ pub fn ensure_with(dir: &Path, wanted: &[String], config: &SimConfig) -> Result<
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     eprintln!("simulating {} recordings of the built-in Dragon Lake set into {} …", missing.len(), dir.display());
     let manifest = std::sync::Mutex::new(manifest);
-    // Kept compressed: a fifth of the disk, and the samples cached beside them are what
+    // Kept compressed: a third of the disk, and the samples cached beside them are what
     // commands read again.
     simulate_some(&config, &missing, dir, true, |index| {
         let mut manifest = manifest.lock().unwrap_or_else(|e| e.into_inner());

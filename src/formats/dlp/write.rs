@@ -52,7 +52,7 @@ pub fn write_recording(dir: &Path, rec: &Recording) -> Result<()> {
     write_as(dir, rec, false)
 }
 
-/// [`write_recording`] with every file gzip-compressed (`.json.gz`, about a fifth of the size).
+/// [`write_recording`] with every file gzip-compressed (`.json.gz`, about a third of the size).
 pub fn write_recording_gzip(dir: &Path, rec: &Recording) -> Result<()> {
     write_as(dir, rec, true)
 }
