@@ -41,8 +41,7 @@ impl Error {
     }
 }
 
-/// Reads a whole file, naming it on failure.
-/// The bytes of a file; a file whose name ends in `.gz` is decompressed.
+/// Reads a whole file, naming it on failure; a file whose name ends in `.gz` is decompressed.
 pub fn read_file(path: &Path) -> Result<Vec<u8>> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     if path.extension().is_none_or(|e| e != "gz") {

@@ -28,6 +28,11 @@ struct Manifest {
     files: BTreeMap<String, u64>,
 }
 
+/// Whether `file` is named as one of a recording's DLP files, plain or compressed.
+fn dlp_file(file: &str) -> bool {
+    file.ends_with(".json") || file.ends_with(".json.gz")
+}
+
 /// The files of recording `name` in `dir` with their sizes.
 fn files_of(dir: &Path, name: &str) -> BTreeMap<String, u64> {
     let prefix = format!("{name}_");
@@ -38,7 +43,7 @@ fn files_of(dir: &Path, name: &str) -> BTreeMap<String, u64> {
         .filter_map(|e| e.ok())
         .filter_map(|e| {
             let file = e.file_name().to_string_lossy().to_string();
-            let ours = file.starts_with(&prefix) && (file.ends_with(".json") || file.ends_with(".json.gz"));
+            let ours = file.starts_with(&prefix) && dlp_file(&file);
             Some((file, e.metadata().ok()?.len())).filter(|_| ours)
         })
         .collect()
@@ -129,8 +134,7 @@ fn clear(dir: &Path) -> Result<()> {
     };
     for entry in entries.filter_map(|e| e.ok()) {
         let name = entry.file_name().to_string_lossy().to_string();
-        let dlp = name.ends_with(".json") || name.ends_with(".json.gz");
-        let ours = name.starts_with("DJI_") && dlp || name.starts_with("samples") || name == MANIFEST;
+        let ours = name.starts_with("DJI_") && dlp_file(&name) || name.starts_with("samples") || name == MANIFEST;
         if ours {
             std::fs::remove_file(entry.path()).map_err(|e| Error::io(&entry.path(), e))?;
         }

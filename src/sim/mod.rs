@@ -128,16 +128,14 @@ pub fn simulate_some(
     if cfg.recordings == 0 || cfg.minutes.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return Err(Error::Invalid("the number of recordings and their minutes must be positive".into()));
     }
+    use crate::formats::dlp::{write_recording, write_recording_gzip};
+    let write = if gzip { write_recording_gzip } else { write_recording };
     let bar = crate::progress::bar(indices.len() as u64, "simulating");
     let stats = indices
         .par_iter()
         .map(|&i| {
             let (rec, stats) = simulate_recording(cfg, i);
-            if gzip {
-                crate::formats::dlp::write_recording_gzip(out, &rec)?;
-            } else {
-                crate::formats::dlp::write_recording(out, &rec)?;
-            }
+            write(out, &rec)?;
             written(i)?;
             bar.inc(1);
             Ok(stats)

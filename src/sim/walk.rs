@@ -13,6 +13,8 @@ use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
 const GIVE_UP: f64 = 30.0;
 /// How far a pedestrian steps aside from its walk at most, metres.
 const SIDESTEP: f64 = 2.0;
+/// Seconds a pedestrian who stepped aside keeps to the new line before stepping back.
+const KEEP_ASIDE: f64 = 1.5;
 
 impl World<'_> {
     /// One frame of pedestrian `i` along `path`; returns whether the walk goes on.
@@ -72,12 +74,12 @@ impl World<'_> {
             let f = rectangle(x, y, h, size[0], size[1]);
             !self.collides(i, &f, true) && !overlaps(&f, &keep_out)
         });
-        let free = free.map(|(k, (at, o))| {
-            let a = &mut self.agents[i];
-            a.aside = if (2..4).contains(&k) && o != offset { 1.5 } else { (aside - DT).max(0.0) };
-            (at, o)
-        });
-        let Some((s_new, o)) = free else {
+        if let Some((k, (_, o))) = free {
+            // Candidates 2 and 3 are the sideways steps.
+            let stepped_aside = (2..4).contains(&k) && o != offset;
+            self.agents[i].aside = if stepped_aside { KEEP_ASIDE } else { (aside - DT).max(0.0) };
+        }
+        let Some((_, (s_new, o))) = free else {
             self.stand(i);
             self.agents[i].stuck += DT;
             if self.agents[i].stuck > GIVE_UP {
