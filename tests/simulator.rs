@@ -245,9 +245,9 @@ fn drivers_who_plan_again_move_on_from_where_they_stand() {
 
 #[test]
 fn a_crowd_of_pedestrians_does_not_lock_the_lot() {
-    // DJI_0015 has the most pedestrians of its ten: drivers and walkers must still get by each
-    // other at junctions and on the entrance road (it once let 7 vehicles in over 7 minutes).
-    let (_, stats) = simulate_recording(&SimConfig { tracker_noise: false, ..SimConfig::default() }, 14);
+    // DJI_0013 has the most pedestrians of its ten: drivers and walkers must still get by each
+    // other at junctions and on the entrance road (a crowd once let 7 vehicles in over 7 minutes).
+    let (_, stats) = whole(12);
     assert!(stats.pedestrians >= 100, "not the crowd this test needs: {stats:?}");
     assert!(stats.arrivals >= 15, "only {} vehicles got in: {stats:?}", stats.arrivals);
 }
@@ -287,4 +287,32 @@ fn nobody_creeps_on_a_clear_way_or_shuffles_on_the_spot() {
         "{:.1} % of {standing} standing pedestrian frames at walking speed",
         100.0 * shuffle
     );
+}
+
+#[test]
+fn gridlocks_are_rare() {
+    // Once, two crossings claimed into the same stretch between junctions each held the other
+    // back, drivers planning again off their lane drove nose to nose into oncoming cars for
+    // 40 m, and manoeuvres in back-to-back stalls each waited for the other's zone: vehicles
+    // stood in the aisles for minutes, and queues behind them reached the gate. Some holds
+    // remain (nose to nose after a driver turns round), so this bounds their share.
+    let (mut in_aisles, mut held) = (0usize, 0usize);
+    for index in [1, 2, 5] {
+        let (rec, _) = whole(index);
+        for t in rec.tracks.iter().filter(|t| t.agent_type.class() == Class::Vehicle) {
+            let standing: Vec<bool> = t
+                .states
+                .iter()
+                .map(|s| s.speed.abs() < 0.05 && parkdiffusion::lot::AISLE_Y.iter().any(|y| (s.y - y).abs() < 3.0))
+                .collect();
+            in_aisles += t.states.iter().filter(|s| parkdiffusion::lot::AISLE_Y.iter().any(|y| (s.y - y).abs() < 3.0)).count();
+            // Frames of standing runs longer than 30 s.
+            for run in standing.split(|s| !s).filter(|r| r.len() > 750) {
+                held += run.len();
+            }
+        }
+    }
+    let share = held as f64 / in_aisles as f64;
+    // 17 % now (DJI_0002, 0003, 0006); 51 % before.
+    assert!(share < 0.25, "{:.1} % of vehicle frames in the aisles stand in a hold of over 30 s", 100.0 * share);
 }

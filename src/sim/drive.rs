@@ -123,12 +123,13 @@ impl World<'_> {
     /// must stop for; starts crossing the junctions it reaches first. Held up by pedestrians for
     /// long enough (`creep`), it overlooks them and edges on, which the final overlap check keeps
     /// safe, until they have made way.
-    /// Returns the distance and whether a pedestrian (rather than a vehicle or zone) is the cause.
+    /// Returns the distance and whether a pedestrian (rather than a vehicle or zone) is the cause;
+    /// records the vehicle it waits for, if one.
     fn blocked_at(&mut self, i: usize, path: &Path, s: f64, ahead: f64, creep: bool) -> Option<(f64, bool)> {
         let me = &self.agents[i];
         let (size, cx, cy) = ([me.size[0] + 0.6, me.size[1] + 0.05], me.x, me.y);
         // Parked vehicles were cleared when the path was planned.
-        let nearby: Vec<([Point; 4], bool)> = self
+        let nearby: Vec<([Point; 4], bool, usize)> = self
             .agents
             .iter()
             .enumerate()
@@ -136,14 +137,14 @@ impl World<'_> {
                 let overlooked = creep && a.role == Role::Pedestrian;
                 *j != i && a.active && !a.parked && !overlooked && (a.x - cx).hypot(a.y - cy) < ahead + 12.0
             })
-            .flat_map(|(_, a)| {
+            .flat_map(|(j, a)| {
                 let ped = a.role == Role::Pedestrian;
                 // Pedestrians also where they will be in a second.
                 let soon = ped.then(|| {
                     let (sn, cs) = a.heading.sin_cos();
-                    (rectangle(a.x + cs * a.speed, a.y + sn * a.speed, a.heading, a.size[0], a.size[1]), true)
+                    (rectangle(a.x + cs * a.speed, a.y + sn * a.speed, a.heading, a.size[0], a.size[1]), true, j)
                 });
-                std::iter::once((a.footprint(), ped)).chain(soon)
+                std::iter::once((a.footprint(), ped, j)).chain(soon)
             })
             .collect();
         // Within its own manoeuvre zone a vehicle needs no junction: the zone keeps others out.
@@ -159,27 +160,32 @@ impl World<'_> {
         let bold = me.held > me.style.patience;
         let mut reached = Vec::new();
         let mut blocked = None;
+        let mut waits_for = None;
         let mut d = 0.1;
         while d <= ahead && s + d <= path.length() {
             // The body where it will be, with a margin in front only: what it will sweep.
             let q = path.pose(s + d);
             let f = rectangle(q.x + 0.3 * q.theta.cos(), q.y + 0.3 * q.theta.sin(), path.heading(s + d), size[0], size[1]);
             let fb = bounds(&f);
-            let other_zone = self.zones.iter().enumerate().any(|(k, z)| {
-                z.alive
-                    && z.holder != i
-                    && (z.started || (k < mine && !bold))
-                    && boxes_meet(&z.rect, &fb)
-                    && !boxes_meet(&z.rect, &here)
-            });
-            let hit = nearby
-                .iter()
-                .filter(|(o, _)| near(&f, o) && rectangles_overlap(&f, o))
-                .map(|(_, ped)| *ped)
-                .reduce(|a, b| a && b);
-            let crossing = !bold && self.junctions.iter().any(|j| j.swept(&f, &body, i));
-            if other_zone || crossing || hit.is_some() {
-                blocked = Some((d, !other_zone && !crossing && hit == Some(true)));
+            // A manoeuvre's own zone was granted clear of every other, so only bodies hold it
+            // back: the padded look-ahead poking past its edge must not meet a neighbour's zone.
+            let other_zone = !manoeuvring
+                && self.zones.iter().enumerate().any(|(k, z)| {
+                    z.alive
+                        && z.holder != i
+                        && (z.started || (k < mine && !bold))
+                        && boxes_meet(&z.rect, &fb)
+                        && !boxes_meet(&z.rect, &here)
+                });
+            let hits: Vec<(bool, usize)> =
+                nearby.iter().filter(|(o, ..)| near(&f, o) && rectangles_overlap(&f, o)).map(|&(_, ped, j)| (ped, j)).collect();
+            let vehicle = hits.iter().find(|(ped, _)| !ped).map(|&(_, j)| j);
+            // Two drivers each waiting for the other's crossing: the lower-numbered one goes.
+            let crosser = if bold { None } else { self.junctions.iter().find_map(|j| j.swept(&f, &body, i)) };
+            let crosser = crosser.filter(|&h| h < i || self.agents[h].waits_for != Some(i));
+            if other_zone || crosser.is_some() || !hits.is_empty() {
+                waits_for = crosser.or(vehicle);
+                blocked = Some((d, !other_zone && crosser.is_none() && vehicle.is_none()));
                 break;
             }
             let at_junctions: Vec<usize> =
@@ -192,6 +198,7 @@ impl World<'_> {
             d += 0.25;
         }
         self.drop_unreached(i, &reached);
+        self.agents[i].waits_for = waits_for;
         blocked
     }
 }

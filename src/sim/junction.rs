@@ -56,12 +56,12 @@ impl Junction {
         self.crossings.iter().any(|c| c.agent == agent)
     }
 
-    /// Whether footprint `f` meets the sweep of a vehicle other than `me` crossing here: vehicles
-    /// stop short of where others are crossing, even outside the junction's box. A sweep that
-    /// already covers `here`, where `me` stands, does not hold it back: it drives on out of it.
-    pub fn swept(&self, f: &[Point; 4], here: &[Point; 4], me: usize) -> bool {
+    /// The vehicle other than `me` crossing here whose sweep footprint `f` meets, if any:
+    /// vehicles stop short of where others are crossing, even outside the junction's box. A sweep
+    /// that already covers `here`, where `me` stands, does not hold it back: it drives on out of it.
+    pub fn swept(&self, f: &[Point; 4], here: &[Point; 4], me: usize) -> Option<usize> {
         let (f, here) = (std::slice::from_ref(f), std::slice::from_ref(here));
-        self.crossings.iter().any(|c| c.agent != me && c.meets(f) && !c.meets(here))
+        self.crossings.iter().find(|c| c.agent != me && c.meets(f) && !c.meets(here)).map(|c| c.agent)
     }
 
     /// Whether a vehicle other than `me` is crossing with a sweep that meets `rect`.
@@ -113,7 +113,10 @@ impl World<'_> {
             self.junctions[j].crossings.push(Crossing::new(i, sweep));
             return true;
         }
-        if junction.crossings.iter().any(|c| c.meets(&sweep)) {
+        // Sweeps reach beyond their junction's box, so they are held against every crossing,
+        // not only this junction's: two claims into the same stretch between junctions would
+        // each hold the other back.
+        if self.junctions.iter().flat_map(|jn| &jn.crossings).any(|c| c.agent != i && c.meets(&sweep)) {
             return false;
         }
         if self.zones.iter().any(|z| z.alive && z.holder != i && boxes_meet(&z.rect, &rect)) {

@@ -19,6 +19,7 @@ mod spawn;
 mod statics;
 mod style;
 pub mod tracker;
+mod traffic;
 mod vehicle;
 mod walk;
 mod world;
@@ -31,11 +32,11 @@ use junction::Junction;
 use layout::Layout;
 use pedestrian::Place;
 use rand::{Rng, SeedableRng};
-use rand_distr::{Distribution, Exp};
 use roads::Roads;
 use serde::{Deserialize, Serialize};
 use spawn::{Spawned, Walk, gate_clear, handle, next_exit, park_departing, random_exit, spawn_arrival, spawn_walker};
 use std::path::Path as FsPath;
+use traffic::poisson_times;
 use world::{Task, World};
 
 pub use world::DT;
@@ -174,7 +175,7 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
     // Some recordings are busier than others, as at different times of day; the levels are
     // spread so that every ten consecutive recordings, and every split of them, hold quiet and
     // busy ones alike.
-    let busy = (busy_level(index, &mut rng) * cfg.spread).exp();
+    let busy = (traffic::busy_level(index, &mut rng) * cfg.spread).exp();
     let cars = busy.powf(0.35);
     park_departing(&mut world, cars * cfg.departures_per_min * horizon / 60.0, horizon, &mut rng);
     let arrivals = poisson_times(cars * cfg.arrivals_per_min, horizon, &mut rng);
@@ -308,26 +309,4 @@ fn junctions() -> Vec<Junction> {
         rects.push([[76.6 - REACH, y - 3.5 - REACH], [83.8 + REACH, y + 3.5 + REACH]]);
     }
     rects.into_iter().map(Junction::new).collect()
-}
-
-/// Where in [−1, 1] recording `index`'s traffic level lies: within each ten recordings every
-/// tenth of the range once, in an order that gives the two held-out positions of each ten (the
-/// fifth and the tenth) a different tenth in each block of ten.
-fn busy_level(index: usize, rng: &mut impl Rng) -> f64 {
-    let (position, block) = (index % 10, index / 10);
-    let tenth = (position + 3 * block) % 10;
-    (tenth as f64 + rng.random::<f64>()) / 10.0 * 2.0 - 1.0
-}
-
-fn poisson_times(per_min: f64, horizon: f64, rng: &mut impl Rng) -> Vec<f64> {
-    let Ok(gap) = Exp::new(per_min / 60.0) else {
-        return Vec::new();
-    };
-    let mut t = gap.sample(rng);
-    let mut out = Vec::new();
-    while t < horizon {
-        out.push(t);
-        t += gap.sample(rng);
-    }
-    out
 }

@@ -31,6 +31,8 @@ const CORNER_RADIUS: f64 = 4.6;
 /// The tightest turn of the footprint centre: about a 35° steering angle on a 2.9 m wheelbase.
 pub const MIN_RADIUS: f64 = 4.2;
 const RADII: [f64; 3] = [4.4, 5.3, 6.3];
+/// How far along its lane a vehicle that plans again off it (after turning round, say) rejoins it, m.
+const JOIN: f64 = 7.0;
 
 /// A route's centre line turned into the right-hand lane, if it is drivable. A vehicle planning
 /// again from where it stands (`at`; off its lane after turning round, say) starts from there
@@ -40,8 +42,17 @@ fn lane_path(centre: &[Point], lateral: f64, at: Option<Point>) -> Option<Path> 
         return None;
     }
     let mut lane = offset_right(centre, |_, _| lateral);
-    if let (Some(at), Some(first)) = (at, lane.first_mut()) {
-        *first = at;
+    if let Some(at) = at {
+        // Back on its own side within a few metres, as drivers do: a long diagonal to the next
+        // corner would keep it in the oncoming lane, nose to nose with whoever comes.
+        if let [first, next, ..] = lane[..] {
+            let (dx, dy) = (next[0] - first[0], next[1] - first[1]);
+            let length = dx.hypot(dy);
+            if length > JOIN + 2.0 {
+                lane.insert(1, [first[0] + dx / length * JOIN, first[1] + dy / length * JOIN]);
+            }
+        }
+        lane[0] = at;
     }
     let path = Path::through(&lane, CORNER_RADIUS);
     (path.max_curvature(0.0, path.length()) <= 1.0 / MIN_RADIUS + 1e-9).then_some(path)

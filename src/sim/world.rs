@@ -87,6 +87,8 @@ pub struct Agent {
     /// and by anything at all (`held`, vehicles).
     pub stuck: f64,
     pub held: f64,
+    /// The vehicle it is held up by (a body in its way, or a crossing it waits for), if any.
+    pub waits_for: Option<usize>,
     /// A moving vehicle's footprints along its path over the next 1.5 s, and how many of them
     /// (from the first) lie within its stopping distance: pedestrians wait for the former and
     /// never step into the latter.
@@ -120,6 +122,7 @@ impl Agent {
             aside: 0.0,
             stuck: 0.0,
             held: 0.0,
+            waits_for: None,
             claim: Vec::new(),
             claim_stop: 0,
             stall: None,
@@ -230,6 +233,8 @@ impl World<'_> {
     }
 
     fn act(&mut self, i: usize, events: &mut Vec<Event>) {
+        // Set again by whatever holds it up this frame.
+        self.agents[i].waits_for = None;
         if self.out_of_patience(i) {
             // Whatever holds it up (a queue, a manoeuvre in its way), the driver tries another
             // stall from where it stands; the old plan, its zone and unentered junctions go.
