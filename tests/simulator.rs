@@ -114,8 +114,8 @@ fn vehicles_keep_the_acceleration_and_steering_limits() {
 /// A busy stretch of one recording, recorded exactly (no tracker), for the behaviour tests.
 fn busy() -> Vec<Recording> {
     let cfg = SimConfig { minutes: 6.0, warmup_s: 60.0, seed: 11, tracker_noise: false, ..SimConfig::default() };
-    // Recordings 9, 16 and 29 are among the busiest of their ten.
-    [9, 16, 29].into_iter().map(|i| simulate_recording(&cfg, i).0).collect()
+    // Recordings 9, 12 and 27 are among the busiest of their ten.
+    [9, 12, 27].into_iter().map(|i| simulate_recording(&cfg, i).0).collect()
 }
 
 /// Runs of frames in which the sign of a vehicle's speed holds, with |v| above a crawl.
