@@ -300,16 +300,11 @@ fn gridlocks_are_rare() {
     for index in [1, 2, 5] {
         let (rec, _) = whole(index);
         for t in rec.tracks.iter().filter(|t| t.agent_type.class() == Class::Vehicle) {
-            let standing: Vec<bool> = t
-                .states
-                .iter()
-                .map(|s| s.speed.abs() < 0.05 && parkdiffusion::lot::AISLE_Y.iter().any(|y| (s.y - y).abs() < 3.0))
-                .collect();
-            in_aisles += t.states.iter().filter(|s| parkdiffusion::lot::AISLE_Y.iter().any(|y| (s.y - y).abs() < 3.0)).count();
+            let in_aisle = |y: f64| parkdiffusion::lot::AISLE_Y.iter().any(|a| (y - a).abs() < 3.0);
+            in_aisles += t.states.iter().filter(|s| in_aisle(s.y)).count();
+            let standing: Vec<bool> = t.states.iter().map(|s| s.speed.abs() < 0.05 && in_aisle(s.y)).collect();
             // Frames of standing runs longer than 30 s.
-            for run in standing.split(|s| !s).filter(|r| r.len() > 750) {
-                held += run.len();
-            }
+            held += standing.split(|s| !s).filter(|r| r.len() > 750).map(|r| r.len()).sum::<usize>();
         }
     }
     let share = held as f64 / in_aisles as f64;

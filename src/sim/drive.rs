@@ -177,13 +177,17 @@ impl World<'_> {
                         && boxes_meet(&z.rect, &fb)
                         && !boxes_meet(&z.rect, &here)
                 });
-            let hits: Vec<(bool, usize)> =
-                nearby.iter().filter(|(o, ..)| near(&f, o) && rectangles_overlap(&f, o)).map(|&(_, ped, j)| (ped, j)).collect();
-            let vehicle = hits.iter().find(|(ped, _)| !ped).map(|&(_, j)| j);
-            // Two drivers each waiting for the other's crossing: the lower-numbered one goes.
+            // Whether anyone is in the way, and the first vehicle among them (this runs for every
+            // look-ahead step of every vehicle, so without collecting them).
+            let (hit, vehicle) = nearby
+                .iter()
+                .filter(|(o, ..)| near(&f, o) && rectangles_overlap(&f, o))
+                .fold((false, None), |(_, v), &(_, ped, j)| (true, v.or((!ped).then_some(j))));
+            // A crossing whose driver waits for this one does not hold it back; of two drivers
+            // waiting for each other's crossing, the lower-numbered one goes.
             let crosser = if bold { None } else { self.junctions.iter().find_map(|j| j.swept(&f, &body, i)) };
             let crosser = crosser.filter(|&h| h < i || self.agents[h].waits_for != Some(i));
-            if other_zone || crosser.is_some() || !hits.is_empty() {
+            if other_zone || crosser.is_some() || hit {
                 waits_for = crosser.or(vehicle);
                 blocked = Some((d, !other_zone && crosser.is_none() && vehicle.is_none()));
                 break;
