@@ -45,13 +45,16 @@ pub fn frame_step(rec: &Recording, dt: f64) -> Result<usize> {
     Ok(step as usize)
 }
 
-/// How far the track gets from where it was at `from`, up to `to`: the largest displacement, not
-/// the path length, which a tracker's jitter inflates for a vehicle standing still.
-fn travel(track: &Track, from: usize, to: usize) -> f64 {
+/// Whether the track gets at least `distance` from where it was at `from`, up to `to`: by the
+/// largest displacement, not the path length, which a tracker's jitter inflates for a vehicle
+/// standing still. Squared distances, and the first far frame ends the search: this runs for
+/// every track at every grid frame.
+fn travels(track: &Track, from: usize, to: usize, distance: f64) -> bool {
     let Some(start) = track.state_at(from) else {
-        return 0.0;
+        return distance <= 0.0;
     };
-    (from..=to).filter_map(|f| track.state_at(f)).map(|s| (s.x - start.x).hypot(s.y - start.y)).fold(0.0, f64::max)
+    let far = distance * distance;
+    (from..=to).filter_map(|f| track.state_at(f)).any(|s| (s.x - start.x).powi(2) + (s.y - start.y).powi(2) >= far)
 }
 
 /// The samples of one recording (its index in the set is `index`) and its map pieces.
@@ -66,7 +69,7 @@ pub fn build_recording(rec: &Recording, index: u32, cfg: &SampleConfig) -> Resul
         let first = ego_track.first_frame + past;
         let mut t0 = first.div_ceil(grid) * grid;
         while t0 + ahead <= ego_track.last_frame() {
-            if travel(ego_track, t0 - past, t0 + ahead) < cfg.min_ego_travel {
+            if !travels(ego_track, t0 - past, t0 + ahead, cfg.min_ego_travel) {
                 stats.parked_egos += 1;
             } else {
                 samples.push(sample_at(rec, &map, index, ego_index, t0, step, cfg, &mut stats));

@@ -56,13 +56,29 @@ pub fn nearest(pieces: &[Piece], constraint: Constraint, centre: Point, radius: 
     let mut near: Vec<(f64, u32)> = pieces
         .iter()
         .enumerate()
-        .filter(|(_, p)| p.constraint == constraint)
+        .filter(|(_, p)| p.constraint == constraint && box_within(&p.points, centre, radius))
         .map(|(i, p)| (point_polyline_distance(centre, &p.points, p.closed), i as u32))
         .filter(|(d, _)| *d <= radius)
         .collect();
     near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let dropped = near.len().saturating_sub(limit);
     (near.into_iter().take(limit).map(|(_, i)| i).collect(), dropped)
+}
+
+/// Whether the bounding box of `points` comes within `radius` of `centre`: a cheap test that
+/// passes every piece the exact distance would keep (with a hair of slack for rounding), so
+/// that the exact one runs only on the few pieces near the ego.
+fn box_within(points: &[Point], centre: Point, radius: f64) -> bool {
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in points {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let gap = |k: usize| (lo[k] - centre[k]).max(centre[k] - hi[k]).max(0.0);
+    let reach = radius + 1e-6;
+    gap(0).powi(2) + gap(1).powi(2) <= reach * reach
 }
 
 #[cfg(test)]

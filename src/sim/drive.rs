@@ -76,7 +76,7 @@ impl World<'_> {
             (s_new, v_new) = (length, 0.0);
         }
         let p = path.pose(s_new);
-        let heading = path.heading(s_new);
+        let heading = path.facing(p.theta);
         if s_new > s && self.collides(i, &rectangle(p.x, p.y, heading, size[0], size[1]), false) {
             if v_new > CREEP + 0.05 {
                 self.hard_stops += 1;
@@ -106,7 +106,7 @@ impl World<'_> {
             .map(|k| {
                 let at = s_new + reach * k as f64 / steps.max(1) as f64;
                 let q = path.pose(at);
-                rectangle(q.x, q.y, path.heading(at), size[0] + 0.3, size[1] + 0.3)
+                rectangle(q.x, q.y, path.facing(q.theta), size[0] + 0.3, size[1] + 0.3)
             })
             .collect();
         agent.claim_stop = ((stop / reach.max(1e-9)) * steps as f64).ceil() as usize + 1;
@@ -165,7 +165,7 @@ impl World<'_> {
         while d <= ahead && s + d <= path.length() {
             // The body where it will be, with a margin in front only: what it will sweep.
             let q = path.pose(s + d);
-            let f = rectangle(q.x + 0.3 * q.theta.cos(), q.y + 0.3 * q.theta.sin(), path.heading(s + d), size[0], size[1]);
+            let f = rectangle(q.x + 0.3 * q.theta.cos(), q.y + 0.3 * q.theta.sin(), path.facing(q.theta), size[0], size[1]);
             let fb = bounds(&f);
             // A manoeuvre's own zone was granted clear of every other, so only bodies hold it
             // back: the padded look-ahead poking past its edge must not meet a neighbour's zone.

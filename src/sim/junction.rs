@@ -94,7 +94,7 @@ impl World<'_> {
         let body = |at: f64, pad: bool| {
             let q = path.pose(at);
             let (l, w) = if pad { (1.2, 0.4) } else { (0.0, 0.0) };
-            rectangle(q.x, q.y, path.heading(at), size[0] + l, size[1] + w)
+            rectangle(q.x, q.y, path.facing(q.theta), size[0] + l, size[1] + w)
         };
         let inside = |at: f64| boxes_meet(&bounds(&body(at, false)), &rect);
         let (mut start, length) = (from, path.length());
@@ -152,7 +152,7 @@ impl World<'_> {
         let mut at = exit;
         while at <= end {
             let q = path.pose(at);
-            let f = rectangle(q.x, q.y, path.heading(at), size[0], size[1]);
+            let f = rectangle(q.x, q.y, path.facing(q.theta), size[0], size[1]);
             if others.iter().any(|o| near(&f, o) && rectangles_overlap(&f, o)) {
                 return at - exit >= 1.5;
             }

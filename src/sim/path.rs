@@ -28,6 +28,16 @@ struct Sample {
     s: f64,
     pose: Pose,
     curvature: f64,
+    /// The sine and cosine of the pose's direction, kept because every pose between this sample
+    /// and the next needs them (the look-aheads ask for thousands a frame).
+    sin: f64,
+    cos: f64,
+}
+
+impl Sample {
+    fn new(s: f64, pose: Pose, curvature: f64) -> Sample {
+        Sample { s, pose, curvature, sin: pose.theta.sin(), cos: pose.theta.cos() }
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -37,26 +47,28 @@ pub struct Path {
     pub reverse: bool,
 }
 
-fn advance(p: Pose, curvature: f64, ds: f64) -> Pose {
+/// The pose `ds` on from sample `a` along a piece of constant `curvature`.
+fn advance(a: &Sample, curvature: f64, ds: f64) -> Pose {
+    let p = a.pose;
     if curvature.abs() < 1e-9 {
-        return Pose { x: p.x + ds * p.theta.cos(), y: p.y + ds * p.theta.sin(), theta: p.theta };
+        return Pose { x: p.x + ds * a.cos, y: p.y + ds * a.sin, theta: p.theta };
     }
     let theta = p.theta + curvature * ds;
-    Pose { x: p.x + (theta.sin() - p.theta.sin()) / curvature, y: p.y + (p.theta.cos() - theta.cos()) / curvature, theta }
+    Pose { x: p.x + (theta.sin() - a.sin) / curvature, y: p.y + (a.cos - theta.cos()) / curvature, theta }
 }
 
 impl Path {
     /// Integrates `pieces` from `start`.
     pub fn from_pieces(start: Pose, pieces: &[Piece], reverse: bool) -> Path {
-        let mut samples = vec![Sample { s: 0.0, pose: start, curvature: pieces.first().map_or(0.0, |p| p.curvature) }];
-        let (mut pose, mut s) = (start, 0.0);
+        let mut samples = vec![Sample::new(0.0, start, pieces.first().map_or(0.0, |p| p.curvature))];
+        let (mut last, mut s) = (samples[0], 0.0);
         for piece in pieces.iter().filter(|p| p.length > 1e-9) {
             let n = (piece.length / MAX_STEP).ceil() as usize;
             let ds = piece.length / n as f64;
             for _ in 0..n {
-                pose = advance(pose, piece.curvature, ds);
                 s += ds;
-                samples.push(Sample { s, pose, curvature: piece.curvature });
+                last = Sample::new(s, advance(&last, piece.curvature, ds), piece.curvature);
+                samples.push(last);
             }
         }
         Path { samples, reverse }
@@ -120,7 +132,7 @@ impl Path {
         if i + 1 == self.samples.len() {
             return a.pose;
         }
-        advance(a.pose, self.samples[i + 1].curvature, s.clamp(0.0, self.length()) - a.s)
+        advance(&a, self.samples[i + 1].curvature, s.clamp(0.0, self.length()) - a.s)
     }
 
     /// Curvature at `s` of the piece that starts there.
@@ -131,8 +143,13 @@ impl Path {
 
     /// The agent's heading at `s`: the direction of travel, turned by π when reversing.
     pub fn heading(&self, s: f64) -> f64 {
-        let t = self.pose(s).theta;
-        if self.reverse { t + std::f64::consts::PI } else { t }
+        self.facing(self.pose(s).theta)
+    }
+
+    /// The agent's heading on a pose of this path whose direction is `theta`: for callers that
+    /// already hold the pose (the look-aheads), which then need not find it again.
+    pub fn facing(&self, theta: f64) -> f64 {
+        if self.reverse { theta + std::f64::consts::PI } else { theta }
     }
 
     /// The largest |curvature| within [s, s + ahead].
@@ -150,7 +167,7 @@ impl Path {
                 let p = self.samples[n - 1 - k];
                 // The piece leading to sample k is the piece that led away from it before.
                 let curvature = if k == 0 { 0.0 } else { -self.samples[n - k].curvature };
-                Sample { s: total - p.s, pose: Pose { theta: p.pose.theta + std::f64::consts::PI, ..p.pose }, curvature }
+                Sample::new(total - p.s, Pose { theta: p.pose.theta + std::f64::consts::PI, ..p.pose }, curvature)
             })
             .collect();
         Path { samples, reverse: !self.reverse }
@@ -161,7 +178,7 @@ impl Path {
         let i = self.index(to);
         let mut samples = self.samples[..=i].to_vec();
         if to > samples[i].s + 1e-9 {
-            samples.push(Sample { s: to, pose: self.pose(to), curvature: self.samples.get(i + 1).map_or(0.0, |p| p.curvature) });
+            samples.push(Sample::new(to, self.pose(to), self.samples.get(i + 1).map_or(0.0, |p| p.curvature)));
         }
         Path { samples, reverse: self.reverse }
     }
@@ -170,7 +187,7 @@ impl Path {
     pub fn tail(&self, from: f64) -> Path {
         let start = self.pose(from);
         let i = self.index(from);
-        let mut samples = vec![Sample { s: 0.0, pose: start, curvature: self.curvature(from) }];
+        let mut samples = vec![Sample::new(0.0, start, self.curvature(from))];
         samples.extend(self.samples[i + 1..].iter().map(|p| Sample { s: p.s - from, ..*p }));
         Path { samples, reverse: self.reverse }
     }
@@ -181,7 +198,7 @@ impl Path {
         (0..=n).map(move |k| {
             let s = (k as f64 * step).min(self.length());
             let p = self.pose(s);
-            rectangle(p.x, p.y, self.heading(s), size[0], size[1])
+            rectangle(p.x, p.y, self.facing(p.theta), size[0], size[1])
         })
     }
 }

@@ -28,6 +28,11 @@ fn json_error(path: &Path, e: serde_json::Error) -> Error {
 /// Parses an object of records keyed by token; an error names the token and the field.
 fn parse_keyed<T: DeserializeOwned>(path: &Path) -> Result<HashMap<String, T>> {
     let bytes = crate::error::read_file(path)?;
+    // A well-formed file decodes in one pass; only a failing one is decoded again, record by
+    // record, for an error that names the token and the field.
+    if let Ok(records) = serde_json::from_slice(&bytes) {
+        return Ok(records);
+    }
     let raw: HashMap<String, &serde_json::value::RawValue> = serde_json::from_slice(&bytes).map_err(|e| json_error(path, e))?;
     raw.into_iter()
         .map(|(token, value)| {

@@ -19,9 +19,11 @@ fn write_file(path: &Path, gzip: bool, body: impl FnOnce(&mut dyn Write) -> std:
     let mut out = crate::error::AtomicFile::create(path)?;
     let io = |e: std::io::Error| Error::io(path, e);
     if gzip {
-        let mut packed = flate2::write::GzEncoder::new(&mut out, flate2::Compression::fast());
-        body(&mut packed).map_err(io)?;
-        packed.finish().map_err(io)?;
+        // The JSON comes in many small writes; the encoder works best on large ones.
+        let packed = flate2::write::GzEncoder::new(&mut out, flate2::Compression::fast());
+        let mut buffered = std::io::BufWriter::with_capacity(1 << 16, packed);
+        body(&mut buffered).map_err(io)?;
+        buffered.into_inner().map_err(|e| io(e.into_error()))?.finish().map_err(io)?;
     } else {
         body(&mut out).map_err(io)?;
     }
