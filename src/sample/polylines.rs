@@ -107,4 +107,28 @@ mod tests {
         let (ids, dropped) = nearest(&p, Constraint::Hard, [11.0, 1.0], 3.0, 1);
         assert_eq!((ids, dropped), (vec![2], 1));
     }
+
+    #[test]
+    fn the_box_test_passes_every_piece_in_range() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut point = |span: f64| [rng.random_range(-span..span), rng.random_range(-span..span)];
+        let pieces: Vec<Piece> = (0..300)
+            .map(|k| {
+                let start = point(40.0);
+                let points = (0..5).map(|_| point(3.0)).map(|d| [start[0] + d[0], start[1] + d[1]]).collect();
+                Piece { constraint: Constraint::Hard, closed: k % 3 == 0, points }
+            })
+            .collect();
+        for _ in 0..200 {
+            let centre = point(45.0);
+            for radius in [0.5, 4.0, 12.0] {
+                let exact = pieces.iter().filter(|p| point_polyline_distance(centre, &p.points, p.closed) <= radius).count();
+                let passed = pieces.iter().filter(|p| box_within(&p.points, centre, radius)).count();
+                let (kept, dropped) = nearest(&pieces, Constraint::Hard, centre, radius, usize::MAX);
+                assert!(passed >= exact);
+                assert_eq!((kept.len(), dropped), (exact, 0), "centre {centre:?}, radius {radius}");
+            }
+        }
+    }
 }
