@@ -232,15 +232,17 @@ impl ParkDiffusion {
         Ok((last.narrow(2, 0, 2)?, velocity))
     }
 
-    /// 1 for agents that move as pedestrians (a first-order ODE), 0 for point masses [b, a].
-    fn pedestrians(&self, types: &Tensor) -> Result<Tensor> {
-        let table: Vec<f32> = AgentType::ALL.iter().map(|t| (t.class() == Class::Pedestrian) as u8 as f32).collect();
-        let table = Tensor::new(table.as_slice(), types.device())?;
-        table.index_select(&types.flatten_all()?, 0)?.reshape(types.shape())
+    /// The rows of the flattened [b·a] agents that move as pedestrians (a first-order ODE); the
+    /// others are point masses.
+    fn pedestrian_rows(types: &Tensor) -> Result<Vec<u32>> {
+        let types = types.flatten_all()?.to_vec1::<u32>()?;
+        let walks = |t: u32| AgentType::ALL.get(t as usize).is_some_and(|t| t.class() == Class::Pedestrian);
+        Ok((0..types.len() as u32).filter(|&i| walks(types[i as usize])).collect())
     }
 
     /// The initializer's proposal, its K candidates turned into relative positions
-    /// [b, a, K, T_f, 2] by the kinematic layers (when on).
+    /// [b, a, K, T_f, 2] by the kinematic layers (when on). The neural ODE, a step after step
+    /// loop, runs for the pedestrians' rows only.
     pub fn propose(&self, b: &Batch, context: &Tensor) -> Result<initializer::Proposal> {
         let proposal = self.initializer.forward(context)?;
         let Some(kin) = &self.kinematics else { return Ok(proposal) };
@@ -248,15 +250,9 @@ impl ParkDiffusion {
         let u = proposal.candidates.reshape((bs * a, k, t, 2))?;
         let (_, velocity) = self.now(b)?;
         let mass = kin.point_mass(&u, &velocity.reshape((bs * a, 2))?)?;
-        let walk = kin.pedestrian(&u)?;
-        let candidates = self.by_class(b, &walk, &mass)?.reshape((bs, a, k, t, 2))?;
+        let walk = |rows: &Tensor| kin.pedestrian(&u.index_select(rows, 0)?);
+        let candidates = with_rows(&mass, &Self::pedestrian_rows(&b.types)?, walk)?.reshape((bs, a, k, t, 2))?;
         Ok(initializer::Proposal { candidates, ..proposal })
-    }
-
-    /// `walk` for pedestrians, `mass` for the rest (both [b·a, K, T_f, 2]).
-    fn by_class(&self, b: &Batch, walk: &Tensor, mass: &Tensor) -> Result<Tensor> {
-        let ped = self.pedestrians(&b.types)?.reshape((walk.dim(0)?, 1, 1, 1))?;
-        walk.broadcast_mul(&ped)? + mass.broadcast_mul(&(ped.ones_like()? - &ped)?)?
     }
 
     /// With kinematics, the refined point-mass trajectories held to ||a|| ≤ μg once more.
@@ -268,7 +264,8 @@ impl ParkDiffusion {
         let flat = y.reshape((bs * a, k, t, 2))?;
         let (_, velocity) = self.now(b)?;
         let mass = kinematics::clamp_acceleration(&flat, &velocity.reshape((bs * a, 2))?, self.config.sample.dt)?;
-        self.by_class(b, &flat, &mass)?.reshape((bs, a, k, t, 2))
+        let as_refined = |rows: &Tensor| flat.index_select(rows, 0);
+        with_rows(&mass, &Self::pedestrian_rows(&b.types)?, as_refined)?.reshape((bs, a, k, t, 2))
     }
 
     /// Leapfrog refinement: `y` (relative positions [b, a, K, T_f, 2]) stands in for the sample at
@@ -365,4 +362,38 @@ impl ParkDiffusion {
 /// Mean of `values` where `mask` is 1 (0 when nothing is masked in).
 fn masked_mean(values: &Tensor, mask: &Tensor) -> Result<Tensor> {
     (values.mul(mask)?.sum_all()? / (mask.sum_all()? + 1e-9)?)?.to_dtype(DType::F32)
+}
+
+/// `mass` [n, ..] with its rows `rows` replaced, in order, by those `walk` makes for them (given
+/// the rows as an index tensor; not called when there are none).
+fn with_rows(mass: &Tensor, rows: &[u32], walk: impl FnOnce(&Tensor) -> Result<Tensor>) -> Result<Tensor> {
+    if rows.is_empty() {
+        return Ok(mass.clone());
+    }
+    let (n, device) = (mass.dim(0)?, mass.device());
+    let walked = walk(&Tensor::new(rows, device)?)?;
+    let mut pick: Vec<u32> = (0..n as u32).collect();
+    for (j, &r) in rows.iter().enumerate() {
+        pick[r as usize] = (n + j) as u32;
+    }
+    Tensor::cat(&[mass, &walked], 0)?.index_select(&Tensor::from_vec(pick, n, device)?, 0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::Device;
+
+    #[test]
+    fn with_rows_replaces_just_those_rows_in_order_and_skips_the_work_when_there_are_none() {
+        let mass = Tensor::new(&[[0f32, 0.0], [1.0, 1.0], [2.0, 2.0]], &Device::Cpu).unwrap();
+        let walk = |rows: &Tensor| {
+            assert_eq!(rows.to_vec1::<u32>()?, [2, 0]);
+            Tensor::new(&[[20f32, 20.0], [10.0, 10.0]], &Device::Cpu)
+        };
+        let out: Vec<Vec<f32>> = with_rows(&mass, &[2, 0], walk).unwrap().to_vec2().unwrap();
+        assert_eq!(out, [[10.0, 10.0], [1.0, 1.0], [20.0, 20.0]]);
+        let untouched = with_rows(&mass, &[], |_| panic!("no rows, no work")).unwrap();
+        assert_eq!(untouched.to_vec2::<f32>().unwrap(), mass.to_vec2::<f32>().unwrap());
+    }
 }
