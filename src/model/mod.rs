@@ -364,19 +364,19 @@ fn masked_mean(values: &Tensor, mask: &Tensor) -> Result<Tensor> {
     (values.mul(mask)?.sum_all()? / (mask.sum_all()? + 1e-9)?)?.to_dtype(DType::F32)
 }
 
-/// `mass` [n, ..] with its rows `rows` replaced, in order, by those `replacement` makes for them
+/// `base` [n, ..] with its rows `rows` replaced, in order, by those `replacement` makes for them
 /// (given the rows as an index tensor; not called when there are none).
-fn with_rows(mass: &Tensor, rows: &[u32], replacement: impl FnOnce(&Tensor) -> Result<Tensor>) -> Result<Tensor> {
+fn with_rows(base: &Tensor, rows: &[u32], replacement: impl FnOnce(&Tensor) -> Result<Tensor>) -> Result<Tensor> {
     if rows.is_empty() {
-        return Ok(mass.clone());
+        return Ok(base.clone());
     }
-    let (n, device) = (mass.dim(0)?, mass.device());
+    let (n, device) = (base.dim(0)?, base.device());
     let replaced = replacement(&Tensor::new(rows, device)?)?;
     let mut pick: Vec<u32> = (0..n as u32).collect();
     for (j, &r) in rows.iter().enumerate() {
         pick[r as usize] = (n + j) as u32;
     }
-    Tensor::cat(&[mass, &replaced], 0)?.index_select(&Tensor::from_vec(pick, n, device)?, 0)
+    Tensor::cat(&[base, &replaced], 0)?.index_select(&Tensor::from_vec(pick, n, device)?, 0)
 }
 
 #[cfg(test)]
