@@ -7,7 +7,7 @@
 //! uniform in ±1/√fan-in, biases uniform in ±0.05, embeddings standard normal, layer norms 1 and 0.
 //! Training draws every weight from its hint with the run's seed (`train::init`).
 
-use candle_core::{D, Module, Result, Tensor};
+use candle_core::{D, DType, Module, Result, Tensor};
 use candle_nn::{Conv1d, Conv1dConfig, Embedding, Init, Linear, VarBuilder};
 
 /// Uniform in ±1/√`fan_in` (the bound in f32, as the weights are).
@@ -40,8 +40,9 @@ pub fn tanh(x: &Tensor) -> Result<Tensor> {
 
 /// A GRU (PyTorch's gate layout and checkpoint names) that can hold its state over steps an
 /// agent was not seen in. candle-nn's GRU projects the input anew at every step; here all steps
-/// are projected in one matmul and a step costs a dozen small ops, which is what the CPU time
-/// of the agent encoder goes to.
+/// are projected in one matmul. A step is then a matmul and the gates: a dozen small ops where
+/// gradients are needed, one pass over the rows ([`Gates`]) where they are not (inference, a
+/// frozen encoder), since those small ops were most of the agent encoder's CPU time.
 pub struct Gru {
     input: Linear,
     hidden: Linear,
@@ -63,8 +64,19 @@ impl Gru {
     pub fn last(&self, x: &Tensor, observed: &Tensor) -> Result<Tensor> {
         let (n, t, _) = x.dims3()?;
         let w = self.width;
-        let inputs = apply(&self.input, x)?;
+        let inputs = apply(&self.input, x)?.contiguous()?;
         let mut h = Tensor::zeros((n, w), x.dtype(), x.device())?;
+        let tracked = inputs.track_op() || self.hidden.weight().track_op() || observed.track_op();
+        if !tracked && x.device().is_cpu() && x.dtype() == DType::F32 {
+            let bias = self.hidden.bias().map(|b| b.to_vec1::<f32>()).transpose()?.unwrap_or_else(|| vec![0.0; 3 * w]);
+            let observed = observed.flatten_all()?.to_vec1::<f32>()?;
+            let weight = self.hidden.weight().t()?;
+            for step in 0..t {
+                let gates = Gates { step, steps: t, width: w, bias: &bias, observed: &observed };
+                h = inputs.apply_op3_no_bwd(&h.matmul(&weight)?, &h, &gates)?;
+            }
+            return Ok(h);
+        }
         for step in 0..t {
             let i = inputs.narrow(1, step, 1)?.squeeze(1)?;
             let g = self.hidden.forward(&h)?;
@@ -74,6 +86,59 @@ impl Gru {
             h = (&h + open.mul(&(candidate - &h)?)?)?;
         }
         Ok(h)
+    }
+}
+
+/// One GRU step's gates and state update in one pass over the rows, as [`Gru::last`] computes
+/// them with tensor ops: inputs projected for every step [n, t, 3w], the state projected without
+/// its bias [n, 3w], the state [n, w] → the next state. No backward pass.
+struct Gates<'a> {
+    step: usize,
+    steps: usize,
+    width: usize,
+    bias: &'a [f32],
+    /// [n, t], 1 where the step was observed.
+    observed: &'a [f32],
+}
+
+impl candle_core::CustomOp3 for Gates<'_> {
+    fn name(&self) -> &'static str {
+        "gru-gates"
+    }
+
+    fn cpu_fwd(
+        &self,
+        inputs: &candle_core::CpuStorage,
+        inputs_layout: &candle_core::Layout,
+        projected: &candle_core::CpuStorage,
+        projected_layout: &candle_core::Layout,
+        state: &candle_core::CpuStorage,
+        state_layout: &candle_core::Layout,
+    ) -> Result<(candle_core::CpuStorage, candle_core::Shape)> {
+        fn slice<'s>(s: &'s candle_core::CpuStorage, l: &candle_core::Layout) -> Result<&'s [f32]> {
+            let (start, end) =
+                l.contiguous_offsets().ok_or_else(|| candle_core::Error::Msg("gru-gates: strided input".into()))?;
+            Ok(&s.as_slice::<f32>()?[start..end])
+        }
+        let (inputs, projected, state) =
+            (slice(inputs, inputs_layout)?, slice(projected, projected_layout)?, slice(state, state_layout)?);
+        let (w, t) = (self.width, self.steps);
+        let n = state.len() / w;
+        let sigmoid = |x: f32| 1.0 / (1.0 + (-x).exp());
+        let mut next = vec![0f32; n * w];
+        for r in 0..n {
+            let i = &inputs[(r * t + self.step) * 3 * w..][..3 * w];
+            let g = &projected[r * 3 * w..][..3 * w];
+            let h = &state[r * w..][..w];
+            let seen = self.observed[r * t + self.step];
+            for k in 0..w {
+                let reset = sigmoid(i[k] + g[k] + self.bias[k]);
+                let update = sigmoid(i[w + k] + g[w + k] + self.bias[w + k]);
+                let candidate = 2.0 * sigmoid(2.0 * (i[2 * w + k] + reset * (g[2 * w + k] + self.bias[2 * w + k]))) - 1.0;
+                next[r * w + k] = h[k] + (1.0 - update) * seen * (candidate - h[k]);
+            }
+        }
+        Ok((candle_core::CpuStorage::F32(next), candle_core::Shape::from((n, w))))
     }
 }
 
@@ -195,5 +260,29 @@ impl EncoderLayer {
         let x = (x + self.attention.forward(&h, &h, mask)?)?;
         let h = self.norm2.forward(&x)?;
         &x + self.ffn.forward(&h)?
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::Device;
+    use candle_nn::VarMap;
+
+    #[test]
+    fn the_fused_gates_compute_what_the_tensor_ops_do() {
+        let varmap = VarMap::new();
+        let trained = Gru::new(6, 8, VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).unwrap();
+        // The same weights as plain tensors, as a checkpoint loads them: nothing tracks gradients.
+        let plain = varmap.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.as_tensor().detach())).collect();
+        let served = Gru::new(6, 8, VarBuilder::from_tensors(plain, DType::F32, &Device::Cpu)).unwrap();
+        let x = Tensor::randn(0f32, 1.0, (3, 5, 6), &Device::Cpu).unwrap();
+        let observed = Tensor::new(&[[1f32, 1.0, 1.0, 1.0, 1.0], [0.0, 0.0, 1.0, 0.0, 1.0], [0.0; 5]], &Device::Cpu).unwrap();
+        let (a, b) = (trained.last(&x, &observed).unwrap(), served.last(&x, &observed).unwrap());
+        assert!(a.track_op() && !b.track_op(), "each GRU must take its own path");
+        let gap = (a - &b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+        assert!(gap < 1e-6, "{gap}");
+        // An agent never seen keeps the zero state.
+        assert_eq!(b.get(2).unwrap().abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap(), 0.0);
     }
 }
