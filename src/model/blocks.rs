@@ -40,9 +40,10 @@ pub fn tanh(x: &Tensor) -> Result<Tensor> {
 
 /// A GRU (PyTorch's gate layout and checkpoint names) that can hold its state over steps an
 /// agent was not seen in. candle-nn's GRU projects the input anew at every step; here all steps
-/// are projected in one matmul. A step is then a matmul and the gates: a dozen small ops where
-/// gradients are needed, one pass over the rows ([`Gates`]) where they are not (inference, a
-/// frozen encoder), since those small ops were most of the agent encoder's CPU time.
+/// are projected in one matmul. A step is then a matmul and the gates: about twenty small ops
+/// where gradients are needed (training, frozen parts included: their weights are still
+/// variables), one pass over the rows ([`Gates`]) where nothing tracks them (a loaded
+/// checkpoint), since those small ops were most of the agent encoder's CPU time.
 pub struct Gru {
     input: Linear,
     hidden: Linear,
