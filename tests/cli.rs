@@ -27,8 +27,23 @@ fn the_pipeline_runs_from_the_command_line() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("standard output is JSON alone");
     assert_eq!(v.as_array().map(Vec::len), Some(2));
     let cache = dir.join("samples.bin");
-    let o = run(&["samples", "--data", d, "--out", cache.to_str().unwrap()]);
+    let figures = dir.join("samples.json");
+    let o = run(&["samples", "--data", d, "--out", cache.to_str().unwrap(), "--json", figures.to_str().unwrap()]);
     assert!(o.status.success() && text(&o).contains("training samples"), "{}", text(&o));
+    // Every recording's own mix, with its split; together they hold every sample once.
+    let f: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&figures).unwrap()).unwrap();
+    let recordings = f["per_recording"].as_array().unwrap();
+    let names: Vec<&str> = recordings.iter().map(|r| r["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["DJI_0001", "DJI_0002"]);
+    let splits: Vec<&str> = recordings.iter().map(|r| r["split"].as_str().unwrap()).collect();
+    assert_eq!(splits, ["train", "val"]);
+    let per_recording: u64 = recordings.iter().map(|r| r["samples"].as_u64().unwrap()).sum();
+    let per_split: u64 = ["train", "val", "test"].iter().map(|s| f["samples"][s].as_u64().unwrap()).sum();
+    assert!(per_recording > 0 && per_recording == per_split, "{per_recording} vs {per_split}");
+    for r in recordings.iter().filter(|r| r["samples"].as_u64() > Some(0)) {
+        let total: f64 = r["mix"].as_array().unwrap().iter().map(|m| m.as_f64().unwrap()).sum();
+        assert!((total - 100.0).abs() < 1e-6, "{r}");
+    }
     // Progress bars are for a terminal: none in captured output.
     assert!(!text(&o).contains("ETA"), "{}", text(&o));
     let json = dir.join("eval.json");

@@ -1,12 +1,13 @@
 //! `parkdiffusion samples`: builds and caches the samples and prints the figures that calibrate
 //! the data against the real DLP set and the paper, beside their targets: sizes, the Table V
 //! agent-count mix in each split, the share of scored agents standing still, and the EKF on the
-//! validation split against the paper's EKF on real DLP (Table I, ± 25 %).
+//! validation split against the paper's EKF on real DLP (Table I, ± 25 %). Each recording's own
+//! mix is printed too: a split's mix is the mixture of its recordings', weighted by their samples.
 
 use parkdiffusion::baselines::Ekf;
 use parkdiffusion::data::Source;
 use parkdiffusion::eval::{Group, evaluate};
-use parkdiffusion::sample::{BUCKETS, SampleSet, Split, SplitName, bucket_label, bucket_of, build_set, write_cache};
+use parkdiffusion::sample::{BUCKETS, SampleSet, Split, SplitName, bucket_counts, bucket_label, build_set, write_cache};
 use parkdiffusion::scene::Class;
 use parkdiffusion::{Error, Result};
 use serde::Serialize;
@@ -41,6 +42,15 @@ impl Check {
     }
 }
 
+/// One recording's samples and their agent-count mix [%], in the order of [`BUCKETS`].
+#[derive(Serialize)]
+struct RecordingMix {
+    name: String,
+    split: &'static str,
+    samples: usize,
+    mix: [f64; BUCKETS.len()],
+}
+
 #[derive(Serialize)]
 struct Figures {
     recordings: usize,
@@ -53,6 +63,7 @@ struct Figures {
     still_share: BTreeMap<&'static str, BTreeMap<&'static str, f64>>,
     /// The calibration checks: agent-count mix per split, EKF per class on the validation split.
     checks: Vec<Check>,
+    per_recording: Vec<RecordingMix>,
     left_out: parkdiffusion::sample::BuildStats,
     split: Split,
     content_hash: String,
@@ -86,6 +97,7 @@ pub fn run(source: &Source, out: &Path, output: super::Output) -> Result<()> {
         }),
         still_share: per_split(&set, still_share),
         checks,
+        per_recording: per_recording(&set),
         left_out,
         split: set.split.clone(),
         content_hash: hash,
@@ -115,27 +127,39 @@ fn still_share(agents: &mut dyn Iterator<Item = &parkdiffusion::sample::AgentSam
     counts.into_iter().map(|(k, (still, all))| (k, 100.0 * still as f64 / all.max(1) as f64)).collect()
 }
 
+/// Bucket counts as percentages of their sum, and the sum.
+fn shares(counts: [usize; BUCKETS.len()]) -> ([f64; BUCKETS.len()], usize) {
+    let n = counts.iter().sum::<usize>();
+    (counts.map(|c| 100.0 * c as f64 / n.max(1) as f64), n)
+}
+
 /// The share of each split's samples per agent-count bucket, against the paper's ± 5 points.
 fn mix_checks(set: &SampleSet) -> Vec<Check> {
     let mut checks = Vec::new();
     for split in SplitName::PARTS {
-        let mut counts = [0usize; BUCKETS.len()];
-        set.of_split(split).for_each(|s| counts[bucket_of(s.agents.len())] += 1);
-        let n = counts.iter().sum::<usize>();
+        let (mix, n) = shares(bucket_counts(set.of_split(split)));
         if n == 0 {
             continue;
         }
         for (b, paper) in PAPER_MIX.iter().enumerate() {
-            let share = 100.0 * counts[b] as f64 / n as f64;
-            checks.push(Check::new(
-                format!("{} samples with {} agents [%]", split.name(), bucket_label(b)),
-                share,
-                paper - 5.0,
-                paper + 5.0,
-            ));
+            let figure = format!("{} samples with {} agents [%]", split.name(), bucket_label(b));
+            checks.push(Check::new(figure, mix[b], paper - 5.0, paper + 5.0));
         }
     }
     checks
+}
+
+/// Every recording's samples and mix, with its split.
+fn per_recording(set: &SampleSet) -> Vec<RecordingMix> {
+    set.recordings
+        .iter()
+        .enumerate()
+        .map(|(r, rec)| {
+            let (mix, samples) = shares(bucket_counts(set.samples.iter().filter(|s| s.recording as usize == r)));
+            let split = SplitName::PARTS.into_iter().find(|p| set.split.contains(*p, &rec.name)).map_or("none", |p| p.name());
+            RecordingMix { name: rec.name.clone(), split, samples, mix }
+        })
+        .collect()
 }
 
 /// The EKF on the validation split against the paper's EKF on real DLP, per class.
@@ -168,6 +192,13 @@ fn print(f: &Figures, out: &Path) {
     println!("| test samples | {} | | |", f.samples["test"]);
     for c in &f.checks {
         println!("| {} | {:.2} | {:.2} – {:.2} | {} |", c.figure, c.value, c.low, c.high, check(c.ok));
+    }
+    let labels: Vec<String> = (0..BUCKETS.len()).map(bucket_label).collect();
+    println!("\nEach recording's samples by agent count [%] (a split's mix is the mixture of its recordings'):");
+    println!("| recording | split | samples | {} |\n|---|---|---:|{}", labels.join(" | "), "---:|".repeat(BUCKETS.len()));
+    for r in &f.per_recording {
+        let mix: Vec<String> = r.mix.iter().map(|m| format!("{m:.1}")).collect();
+        println!("| {} | {} | {} | {} |", r.name, r.split, r.samples, mix.join(" | "));
     }
     println!();
     for (split, counts) in &f.agents_per_class {

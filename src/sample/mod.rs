@@ -232,6 +232,13 @@ pub fn bucket_of(agents: usize) -> usize {
     BUCKETS.iter().position(|(lo, hi)| (*lo..=*hi).contains(&agents)).unwrap_or(0)
 }
 
+/// How many of `samples` fall in each Table V bucket.
+pub fn bucket_counts<'a>(samples: impl Iterator<Item = &'a Sample>) -> [usize; BUCKETS.len()] {
+    let mut counts = [0; BUCKETS.len()];
+    samples.for_each(|s| counts[bucket_of(s.agents.len())] += 1);
+    counts
+}
+
 pub fn bucket_label(b: usize) -> String {
     match BUCKETS[b] {
         (lo, usize::MAX) => format!(">={lo}"),
