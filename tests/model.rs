@@ -150,7 +150,7 @@ fn every_weight_learns(set: &SampleSet, varmap: &VarMap, m: &ParkDiffusion) {
 }
 
 #[test]
-fn save_then_load_gives_identical_outputs() {
+fn save_then_load_keeps_every_weight_and_the_outputs() {
     let set = samples();
     let (varmap, m) = model(&set);
     let dir = std::env::temp_dir().join(format!("pd-model-{}", std::process::id()));
@@ -161,8 +161,19 @@ fn save_then_load_gives_identical_outputs() {
     let loaded = ParkDiffusion::new(tiny(&set), vb).unwrap();
     let b = batch(&set, &[0, 1], 64, 48);
     let (x, y) = (m.predict(&b, None).unwrap(), loaded.predict(&b, None).unwrap());
+    // Every weight comes back bit for bit.
+    let saved = candle_core::safetensors::load(&path, &Device::Cpu).unwrap();
+    let data = varmap.data().lock().unwrap();
+    assert_eq!(saved.len(), data.len());
+    for (name, var) in data.iter() {
+        let bits =
+            |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&saved[name]), bits(var.as_tensor()), "weight {name}");
+    }
+    // The outputs agree to rounding only: a loaded model runs the GRU's inference pass, the trainable
+    // one its tensor ops, whose float order differs by CPU.
     let diff = (x.trajectories - y.trajectories).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
-    assert_eq!(diff, 0.0);
+    assert!(diff < 1e-5, "outputs differ by {diff}");
 }
 
 #[test]
