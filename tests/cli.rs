@@ -1,4 +1,4 @@
-//! The command line end to end on a tiny simulated set: simulate → inspect → samples → eval, and
+//! The command line end to end on a tiny simulated set: simulate → inspect → samples → bench → eval, and
 //! bad input (data, predictors, a model or data given to `serve`) that fails with a clear message
 //! and a non-zero exit code.
 
@@ -46,6 +46,32 @@ fn the_pipeline_runs_from_the_command_line() {
     }
     // Progress bars are for a terminal: none in captured output.
     assert!(!text(&o).contains("ETA"), "{}", text(&o));
+    // `bench` with the shipped model, predictions 50 ms apart: the pause is kept (60 predictions a
+    // scene size, each 50 ms after the last) and lies outside the timings (a one-agent prediction
+    // takes a few milliseconds; with the pause inside, none would be under 50).
+    let bench = dir.join("bench.json");
+    let started = std::time::Instant::now();
+    let o = run(&[
+        "bench",
+        "--samples",
+        cache.to_str().unwrap(),
+        "--model",
+        "models/parkdiffusion-sim",
+        "--pause-ms",
+        "50",
+        "--json",
+        bench.to_str().unwrap(),
+    ]);
+    assert!(o.status.success() && text(&o).contains("50 ms apart"), "{}", text(&o));
+    let b: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&bench).unwrap()).unwrap();
+    assert_eq!(b["pause_ms"], 50);
+    let sizes = b["scene_latency"].as_array().unwrap();
+    assert!(!sizes.is_empty());
+    for l in sizes {
+        let (p50, p95) = (l["p50_ms"].as_f64().unwrap(), l["p95_ms"].as_f64().unwrap());
+        assert!(0.0 < p50 && p50 <= p95 && p50 < 50.0, "{l}");
+    }
+    assert!(started.elapsed() >= std::time::Duration::from_millis(50 * 60 * sizes.len() as u64));
     let json = dir.join("eval.json");
     let dump = dir.join("dump.jsonl");
     let o = run(&[

@@ -1,7 +1,7 @@
 //! `parkdiffusion bench`: in-process latency of predicting one scene (every agent, K modes, all
-//! denoising steps) at 1, 10, 25 and 50 agents, batched throughput, and seconds per training
-//! epoch of each stage. Prints figures (and JSON with `--json`); asserts nothing, machines are
-//! noisy.
+//! denoising steps) at 1, 10, 25 and 50 agents, back to back or `--pause-ms` apart, batched
+//! throughput, and seconds per training epoch of each stage. Prints figures (and JSON with
+//! `--json`); asserts nothing, machines are noisy.
 
 use super::data::samples_of;
 use candle_core::{DType, Device};
@@ -15,7 +15,7 @@ use parkdiffusion::train::checkpoint::load_model;
 use parkdiffusion::train::{TrainConfig, epoch_seconds};
 use serde::Serialize;
 use std::path::PathBuf;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 #[derive(Serialize)]
 struct Latency {
@@ -29,6 +29,8 @@ struct Figures {
     model: String,
     parameters: Option<usize>,
     threads: usize,
+    /// Milliseconds between the timed single-scene predictions (0: back to back).
+    pause_ms: u64,
     scene_latency: Vec<Latency>,
     batched_scenes_per_s: f64,
     /// Stage 1 and stage 2, extrapolated from the first [`TIMED_BATCHES`] batches of an epoch.
@@ -42,7 +44,13 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
-pub fn run(model: Option<PathBuf>, source: &Source, samples: Option<PathBuf>, output: super::Output) -> Result<()> {
+pub fn run(
+    model: Option<PathBuf>,
+    source: &Source,
+    samples: Option<PathBuf>,
+    pause_ms: u64,
+    output: super::Output,
+) -> Result<()> {
     let (set, _) = samples_of(source, samples, parkdiffusion::sample::SplitName::All)?;
     let varmap = VarMap::new();
     let (m, name, parameters, training) = match &model {
@@ -66,6 +74,7 @@ pub fn run(model: Option<PathBuf>, source: &Source, samples: Option<PathBuf>, ou
         let batch = Batch::new(&set, &[&sample], soft, hard, &Device::Cpu)?;
         let mut times: Vec<f64> = (0..60)
             .map(|_| {
+                std::thread::sleep(Duration::from_millis(pause_ms));
                 let t = Instant::now();
                 m.predict(&batch, None).map(|_| t.elapsed().as_secs_f64() * 1e3)
             })
@@ -89,6 +98,7 @@ pub fn run(model: Option<PathBuf>, source: &Source, samples: Option<PathBuf>, ou
         model: name,
         parameters,
         threads: rayon::current_num_threads(),
+        pause_ms,
         scene_latency,
         batched_scenes_per_s,
         epoch_seconds,
@@ -98,6 +108,10 @@ pub fn run(model: Option<PathBuf>, source: &Source, samples: Option<PathBuf>, ou
         println!("model: {} ({} threads)", figures.model, figures.threads);
         if let Some(n) = figures.parameters {
             println!("parameters: {n}");
+        }
+        match figures.pause_ms {
+            0 => println!("one scene at a time, back to back:"),
+            ms => println!("one scene at a time, {ms} ms apart:"),
         }
         println!("| agents | p50 [ms] | p95 [ms] |\n|---:|---:|---:|");
         for l in &figures.scene_latency {

@@ -114,6 +114,10 @@ enum Command {
         source: parkdiffusion::data::Source,
         #[arg(long, conflicts_with = "data")]
         samples: Option<PathBuf>,
+        /// Milliseconds between the single-scene predictions, as a planner's stream leaves them
+        /// (0: back to back); scenes that come apart are predicted slower than back to back.
+        #[arg(long, default_value_t = 0)]
+        pause_ms: u64,
         #[arg(long)]
         json: Option<PathBuf>,
     },
@@ -236,7 +240,9 @@ pub fn run(cli: Cli) -> Result<()> {
             load::run(load::LoadArgs { model, agents, seconds, rate, json })
         }
         Command::Openapi { out } => serve::openapi(out.as_deref()),
-        Command::Bench { model, source, samples, json } => bench::run(model, &source, samples, Output(json.as_deref())),
+        Command::Bench { model, source, samples, pause_ms, json } => {
+            bench::run(model, &source, samples, pause_ms, Output(json.as_deref()))
+        }
         Command::Train { source, samples, out, config, resume } => train::run(&source, samples, &out, config.as_deref(), resume),
         Command::Fold { data, config, out, json } => fold::run(&data, config.as_deref(), &out, Output(json.as_deref())),
         Command::Eval { predictor, model, hide_polylines, modes, steps, source, samples, split, protocol, json, dump } => {
