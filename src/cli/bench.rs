@@ -74,7 +74,9 @@ pub fn run(
         let batch = Batch::new(&set, &[&sample], soft, hard, &Device::Cpu)?;
         let mut times: Vec<f64> = (0..60)
             .map(|_| {
-                std::thread::sleep(Duration::from_millis(pause_ms));
+                if pause_ms > 0 {
+                    std::thread::sleep(Duration::from_millis(pause_ms));
+                }
                 let t = Instant::now();
                 m.predict(&batch, None).map(|_| t.elapsed().as_secs_f64() * 1e3)
             })
