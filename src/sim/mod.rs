@@ -53,8 +53,9 @@ pub struct SimConfig {
     pub departures_per_min: f64,
     /// Pedestrians who cross the lot without a car, per minute.
     pub walkers_per_min: f64,
-    /// Each recording's pedestrian rate is scaled by b = exp(u · spread), u uniform in [−1, 1],
-    /// its vehicle rates by b^0.35: some recordings are much busier than others.
+    /// Each recording's pedestrian rate is scaled by b = exp(u · spread), u its traffic level in
+    /// [−1, 1] (three recordings in ten quiet, three near the top, four between), its vehicle
+    /// rates by b^0.35: some recordings are much busier than others.
     pub spread: f64,
     /// Record what a drone tracker would ([`tracker`]); off, the recordings hold the exact states
     /// (for tests of the behaviour itself).
@@ -71,7 +72,7 @@ impl Default for SimConfig {
             warmup_s: 120.0,
             arrivals_per_min: 6.0,
             departures_per_min: 0.5,
-            walkers_per_min: 5.5,
+            walkers_per_min: 5.0,
             spread: 2.2,
             tracker_noise: true,
         }
@@ -172,9 +173,8 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
         impatient: 0,
     };
     let mut stats = SimStats::default();
-    // Some recordings are busier than others, as at different times of day; the levels are
-    // spread so that every ten consecutive recordings, and every split of them, hold quiet and
-    // busy ones alike.
+    // Some recordings are busier than others, as at different times of day; every ten
+    // consecutive recordings, and every split of them, hold quiet and busy ones alike.
     let busy = (traffic::busy_level(index, &mut rng) * cfg.spread).exp();
     let cars = busy.powf(0.35);
     park_departing(&mut world, cars * cfg.departures_per_min * horizon / 60.0, horizon, &mut rng);
