@@ -114,7 +114,7 @@ fn vehicles_keep_the_acceleration_and_steering_limits() {
 /// A busy stretch of one recording, recorded exactly (no tracker), for the behaviour tests.
 fn busy() -> Vec<Recording> {
     let cfg = SimConfig { minutes: 6.0, warmup_s: 60.0, seed: 11, tracker_noise: false, ..SimConfig::default() };
-    // Recordings 9, 12 and 27 are among the busiest of their ten.
+    // Recordings 9, 12 and 27 are among the busiest of their ten (near the top of the range).
     [9, 12, 27].into_iter().map(|i| simulate_recording(&cfg, i).0).collect()
 }
 
@@ -245,7 +245,7 @@ fn drivers_who_plan_again_move_on_from_where_they_stand() {
 
 #[test]
 fn a_crowd_of_pedestrians_does_not_lock_the_lot() {
-    // DJI_0013 has the most pedestrians of its ten: drivers and walkers must still get by each
+    // DJI_0013 is one of the busiest of its ten: drivers and walkers must still get by each
     // other at junctions and on the entrance road (a crowd once let 7 vehicles in over 7 minutes).
     let (_, stats) = whole(12);
     assert!(stats.pedestrians >= 100, "not the crowd this test needs: {stats:?}");
