@@ -32,7 +32,7 @@ impl Failure {
 }
 
 /// Decodes `bytes` as `T`, telling why not in a [`Failure`].
-pub fn decode<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, Failure> {
+pub fn decode<'a, T: serde::Deserialize<'a>>(bytes: &'a [u8]) -> Result<T, Failure> {
     let fail = |field: String, error: serde_json::Error| {
         // serde_json calls an array with too many elements a syntax error; it is JSON of another
         // shape, like one with too few.

@@ -162,3 +162,35 @@ fn unknown_types_are_kept_and_counted() {
     assert_eq!(report.unknown_types.get("Hovercraft"), Some(&1));
     assert_eq!(rec.tracks.iter().filter(|t| t.agent_type == AgentType::Undefined).count(), 1);
 }
+
+#[test]
+fn escaped_strings_read_as_the_plain_ones() {
+    let (dir, name) = written("escaped");
+    let (plain, _) = read_recording(&dir, &name).unwrap();
+    // Every token's first character and every type name written as a JSON escape: the reader
+    // borrows plain strings from the file and must still read these.
+    for kind in ["frames", "agents", "instances", "obstacles", "scene"] {
+        let path = file(&dir, &name, kind);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let bytes = text.as_bytes();
+        let mut out = String::new();
+        let mut i = 0;
+        while i < bytes.len() {
+            let token = bytes.len() > i + 41 && bytes[i] == b'"' && bytes[i + 41] == b'"';
+            if token && bytes[i + 1..i + 41].iter().all(u8::is_ascii_hexdigit) {
+                out.push_str(&format!("\"\\u{:04x}{}", bytes[i + 1], &text[i + 2..i + 42]));
+                i += 42;
+            } else {
+                out.push(bytes[i] as char);
+                i += 1;
+            }
+        }
+        let out = out.replace("\"Car\"", "\"C\\u0061r\"").replace("\"Pedestrian\"", "\"Pedestri\\u0061n\"");
+        assert!(out.len() > text.len(), "{kind}: nothing was escaped");
+        std::fs::write(&path, out).unwrap();
+    }
+    let (escaped, report) = read_recording(&dir, &name).unwrap();
+    assert_eq!(escaped, plain);
+    assert_eq!(report, Default::default());
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -7,6 +7,7 @@ use super::polylines::{nearest, pieces};
 use super::{AgentSample, EgoFrame, RecordingMap, Sample, SampleConfig, SampleSet, Split};
 use crate::scene::{Class, Constraint, Recording, Track};
 use crate::{Error, Result};
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// What building left out, so that nothing is dropped silently.
@@ -62,9 +63,10 @@ pub fn build_recording(rec: &Recording, index: u32, cfg: &SampleConfig) -> Resul
     cfg.validate()?;
     let step = frame_step(rec, cfg.dt)?;
     let map = RecordingMap { name: rec.name.clone(), pieces: pieces(&rec.map, cfg.piece_length, cfg.polyline_points) };
-    let (mut samples, mut stats) = (Vec::new(), BuildStats::default());
+    let mut stats = BuildStats::default();
     let (past, ahead) = ((cfg.history - 1) * step, cfg.future * step);
     let grid = cfg.stride * step;
+    let mut windows = Vec::new();
     for (ego_index, ego_track) in rec.tracks.iter().enumerate().filter(|(_, t)| cfg.centre.takes(t.agent_type.class())) {
         let first = ego_track.first_frame + past;
         let mut t0 = first.div_ceil(grid) * grid;
@@ -72,10 +74,24 @@ pub fn build_recording(rec: &Recording, index: u32, cfg: &SampleConfig) -> Resul
             if !travels(ego_track, t0 - past, t0 + ahead, cfg.min_ego_travel) {
                 stats.parked_egos += 1;
             } else {
-                samples.push(sample_at(rec, &map, index, ego_index, t0, step, cfg, &mut stats));
+                windows.push((ego_index, t0));
             }
             t0 += grid;
         }
+    }
+    // In parallel within the recording too: a busy recording holds most of a split's samples,
+    // and a command that waits for one split (the server's first start) would wait for it alone.
+    let built: Vec<(Sample, BuildStats)> = windows
+        .par_iter()
+        .map(|&(ego_index, t0)| {
+            let mut st = BuildStats::default();
+            (sample_at(rec, &map, index, ego_index, t0, step, cfg, &mut st), st)
+        })
+        .collect();
+    let mut samples = Vec::with_capacity(built.len());
+    for (sample, st) in built {
+        stats.add(&st);
+        samples.push(sample);
     }
     Ok((map, samples, stats))
 }
@@ -164,7 +180,6 @@ fn sample_at(
 
 /// Builds the samples of all `recordings` (in parallel, with a progress bar) under `split`.
 pub fn build_set(recordings: &[Recording], cfg: &SampleConfig, split: Split) -> Result<(SampleSet, BuildStats)> {
-    use rayon::prelude::*;
     let bar = crate::progress::bar(recordings.len() as u64, "samples");
     let built: Vec<(RecordingMap, Vec<Sample>, BuildStats)> = recordings
         .par_iter()

@@ -2,7 +2,7 @@
 //! of the path, whatever it must stop for within its braking distance), bounded acceleration, the
 //! junctions it crosses, and the claim it publishes of where it could still stop.
 
-use super::path::{Path, near};
+use super::path::{Path, enclosing, near};
 use super::statics::bounds;
 use super::world::{DT, Role, World, boxes_meet};
 use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
@@ -110,6 +110,7 @@ impl World<'_> {
             })
             .collect();
         agent.claim_stop = ((stop / reach.max(1e-9)) * steps as f64).ceil() as usize + 1;
+        agent.claim_circle = enclosing(&agent.claim);
         (agent.x, agent.y, agent.heading, agent.speed, agent.s, agent.v) = (p.x, p.y, heading, sign * v_new, s_new, v_new);
         self.update_crossings(i);
         let done = s_new >= length && (v_new == 0.0 || !stop_at_end);

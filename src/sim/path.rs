@@ -209,6 +209,18 @@ pub fn circle(r: &[Point; 4]) -> (Point, f64) {
     (centre, ((r[0][0] - r[2][0]).powi(2) + (r[0][1] - r[2][1]).powi(2)).sqrt() / 2.0)
 }
 
+/// A circle holding every corner of `rects` (so each of them whole), a little wider than it
+/// need be so that rounding never leaves a corner out: a cheap test for a set of footprints.
+pub fn enclosing(rects: &[[Point; 4]]) -> (Point, f64) {
+    let corners = || rects.iter().flatten();
+    let (lo, hi) = corners().fold(([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]), |(lo, hi), p| {
+        ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
+    });
+    let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+    let radius = corners().map(|p| (p[0] - centre[0]).hypot(p[1] - centre[1])).fold(0.0, f64::max);
+    (centre, radius + 1e-6)
+}
+
 /// Whether two circles meet. Squared, without libm's hypot (most of the simulator's time went
 /// there), and with a little slack: only a cheap test before an exact one, it must never rule
 /// out an overlap.
@@ -247,5 +259,20 @@ mod tests {
         let start = back.pose(back.length());
         assert!(start.x.abs() < 1e-6 && start.y.abs() < 1e-6);
         assert!((back.pose(1.0).y - 19.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_enclosing_circle_holds_every_footprint() {
+        let p = Path::through(&[[0.0, 0.0], [20.0, 0.0], [20.0, 20.0]], 5.0);
+        let claim: Vec<[Point; 4]> = p.footprints([4.8, 1.9], 0.2).collect();
+        let (centre, radius) = enclosing(&claim);
+        for corner in claim.iter().flatten() {
+            assert!((corner[0] - centre[0]).hypot(corner[1] - centre[1]) <= radius, "{corner:?}");
+        }
+        // A footprint clear of the circle meets none of them, one inside it meets one.
+        let far = rectangle(centre[0] + radius + 3.0, centre[1], 0.0, 4.8, 1.9);
+        assert!(!circles_meet(circle(&far), (centre, radius)));
+        let on = rectangle(20.0, 10.0, 0.0, 1.0, 1.0);
+        assert!(circles_meet(circle(&on), (centre, radius)) && claim.iter().any(|c| near(&on, c)));
     }
 }

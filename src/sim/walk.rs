@@ -4,9 +4,9 @@
 //! whoever stands in its way (to the right first, as people do), and after standing a while
 //! steps back.
 
-use super::path::{Path, near};
+use super::path::{Path, circle, circles_meet, near};
 use super::statics::bounds;
-use super::world::{DT, Task, World, boxes_meet};
+use super::world::{Agent, DT, Task, World, boxes_meet};
 use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
 
 /// Seconds after which a pedestrian who cannot move at all gives up and leaves the scene.
@@ -16,7 +16,22 @@ const SIDESTEP: f64 = 2.0;
 /// Seconds a pedestrian who stepped aside keeps to the new line before stepping back.
 const KEEP_ASIDE: f64 = 1.5;
 
+fn overlaps(f: &[Point; 4], c: &[Point; 4]) -> bool {
+    near(f, c) && rectangles_overlap(f, c)
+}
+
 impl World<'_> {
+    /// The vehicles other than `i` with a claim that may meet `f`: those whose claim lies clear
+    /// of it altogether are passed over before their footprints are looked at.
+    fn claims_near<'a>(&'a self, i: usize, f: &[Point; 4]) -> impl Iterator<Item = &'a Agent> + 'a {
+        let around = circle(f);
+        self.agents
+            .iter()
+            .enumerate()
+            .filter(move |(j, a)| *j != i && a.active && !a.claim.is_empty() && circles_meet(a.claim_circle, around))
+            .map(|(_, a)| a)
+    }
+
     /// One frame of pedestrian `i` along `path`; returns whether the walk goes on.
     pub(super) fn walk(&mut self, i: usize, path: &Path, speed: f64) -> bool {
         let (s, offset, size) = (self.agents[i].s, self.agents[i].offset, self.agents[i].size);
@@ -27,20 +42,13 @@ impl World<'_> {
         };
         let look = place(s + 0.8, offset);
         let ahead = rectangle(look.0, look.1, look.2, size[0] + 0.3, size[1] + 0.3);
-        let overlaps = |f: &[Point; 4], claims: &[[Point; 4]]| claims.iter().any(|c| near(f, c) && rectangles_overlap(f, c));
-        let vehicles = || self.agents.iter().enumerate().filter(|(j, a)| *j != i && a.active && !a.claim.is_empty());
+        let in_claims = |f: &[Point; 4]| self.claims_near(i, f).any(|a| a.claim.iter().any(|c| overlaps(f, c)));
         // Already inside a vehicle's claim: do not wait there, get out of it.
         let me = &self.agents[i];
         let around = rectangle(me.x, me.y, me.heading, size[0] + 0.4, size[1] + 0.4);
-        let in_claim = vehicles().any(|(_, a)| overlaps(&around, &a.claim));
-        let yield_to = !in_claim && vehicles().any(|(_, a)| overlaps(&ahead, &a.claim));
-        // Where vehicles could not stop in time, less what this pedestrian already stands on
-        // (from which it may still walk away).
+        let in_claim = in_claims(&around);
+        let yield_to = !in_claim && in_claims(&ahead);
         let body = me.footprint();
-        let keep_out: Vec<[Point; 4]> = vehicles()
-            .flat_map(|(_, a)| a.claim[..a.claim_stop.min(a.claim.len())].iter().copied())
-            .filter(|c| !(near(&body, c) && rectangles_overlap(&body, c)))
-            .collect();
         // The zone of a vehicle parking or leaving a stall is kept clear while it manoeuvres.
         let (fb, here) = (bounds(&ahead), bounds(&body));
         let zone_ahead = self.zones.iter().any(|z| z.alive && z.started && boxes_meet(&z.rect, &fb));
@@ -68,11 +76,16 @@ impl World<'_> {
         let side = if offset == home { -1.0 } else { (offset - home).signum() };
         let back = if self.agents[i].stuck > 2.0 { (s - 0.04).max(0.0) } else { s };
         let inward = if aside > 0.0 { offset } else { offset - 0.05 * side };
+        // Where vehicles could not stop in time, less what this pedestrian already stands on
+        // (from which it may still walk away).
+        let kept_out = |f: &[Point; 4]| {
+            self.claims_near(i, f).any(|a| a.claim_to_stop().iter().any(|c| overlaps(f, c) && !overlaps(&body, c)))
+        };
         let candidates = [(s_new, toward_path), (s_new, offset), (s, offset + 0.05 * side), (s, inward), (back, offset)];
         let free = candidates.into_iter().enumerate().filter(|(_, (_, o))| o.abs() <= SIDESTEP).find(|&(_, (at, o))| {
             let (x, y, h) = place(at, o);
             let f = rectangle(x, y, h, size[0], size[1]);
-            !self.collides(i, &f, true) && !overlaps(&f, &keep_out)
+            !self.collides(i, &f, true) && !kept_out(&f)
         });
         if let Some((k, (_, o))) = free {
             // Candidates 2 and 3 are the sideways steps.

@@ -94,6 +94,9 @@ pub struct Agent {
     /// never step into the latter.
     pub claim: Vec<[Point; 4]>,
     pub claim_stop: usize,
+    /// A circle holding the whole claim: every pedestrian tests every claim every frame, and
+    /// most claims are far from it.
+    pub claim_circle: (Point, f64),
     pub stall: Option<usize>,
     pub parked: bool,
     driver_here: bool,
@@ -103,6 +106,11 @@ pub struct Agent {
 }
 
 impl Agent {
+    /// The part of the claim within its stopping distance.
+    pub fn claim_to_stop(&self) -> &[[Point; 4]] {
+        &self.claim[..self.claim_stop.min(self.claim.len())]
+    }
+
     pub fn new(role: Role, agent_type: AgentType, size: [f64; 2], pose: Pose, style: Style, tasks: Vec<Task>) -> Agent {
         Agent {
             agent_type,
@@ -125,6 +133,7 @@ impl Agent {
             waits_for: None,
             claim: Vec::new(),
             claim_stop: 0,
+            claim_circle: ([0.0; 2], 0.0),
             stall: None,
             parked: false,
             driver_here: false,
@@ -206,7 +215,7 @@ impl World<'_> {
         let crossing = self.junctions.iter().any(|j| j.busy_near(rect, me));
         let occupied = self.agents.iter().enumerate().any(|(j, a)| {
             let moving = a.speed.abs() > 0.05;
-            let claimed = moving && a.claim[..a.claim_stop.min(a.claim.len())].iter().any(|c| boxes_meet(&bounds(c), rect));
+            let claimed = moving && a.claim_to_stop().iter().any(|c| boxes_meet(&bounds(c), rect));
             j != me && a.active && !a.parked && (claimed || boxes_meet(&bounds(&a.footprint()), rect))
         });
         !zone_busy && !crossing && !occupied

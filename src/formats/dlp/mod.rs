@@ -15,6 +15,7 @@ pub use read::{ReadReport, read_dir, read_recording};
 pub use write::{write_recording, write_recording_gzip};
 
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
 /// The path of one of a recording's five files, as written: gzip-compressed (`.json.gz`) or not.
@@ -53,48 +54,99 @@ struct SceneRec {
     obstacles: Option<Vec<String>>,
 }
 
+// The keyed records borrow their strings from the file's bytes: a recording holds millions of
+// tokens, and reading was mostly allocating and freeing them.
+
 #[derive(Serialize, Deserialize)]
-struct FrameRec {
-    frame_token: Option<String>,
-    scene_token: Option<String>,
+#[serde(bound(deserialize = "'de: 'a"))]
+struct FrameRec<'a> {
+    frame_token: Option<Text<'a>>,
+    scene_token: Option<Text<'a>>,
     timestamp: Option<f64>,
-    prev: Option<String>,
-    next: Option<String>,
-    instances: Option<Vec<String>>,
+    prev: Option<Text<'a>>,
+    next: Option<Text<'a>>,
+    instances: Option<Vec<Text<'a>>>,
 }
 
 #[derive(Serialize, Deserialize)]
-struct AgentRec {
-    agent_token: Option<String>,
-    scene_token: Option<String>,
+#[serde(bound(deserialize = "'de: 'a"))]
+struct AgentRec<'a> {
+    agent_token: Option<Text<'a>>,
+    scene_token: Option<Text<'a>>,
     #[serde(rename = "type")]
-    agent_type: Option<String>,
+    agent_type: Option<Text<'a>>,
     size: Option<Vec<f64>>,
-    first_instance: Option<String>,
-    last_instance: Option<String>,
+    first_instance: Option<Text<'a>>,
+    last_instance: Option<Text<'a>>,
 }
 
 #[derive(Serialize, Deserialize)]
-struct InstanceRec {
-    instance_token: Option<String>,
-    agent_token: Option<String>,
-    frame_token: Option<String>,
+#[serde(bound(deserialize = "'de: 'a"))]
+struct InstanceRec<'a> {
+    instance_token: Option<Text<'a>>,
+    agent_token: Option<Text<'a>>,
+    frame_token: Option<Text<'a>>,
     coords: Option<Vec<f64>>,
     heading: Option<f64>,
     speed: Option<f64>,
     acceleration: Option<Vec<f64>>,
-    mode: Option<String>,
-    prev: Option<String>,
-    next: Option<String>,
+    mode: Option<Text<'a>>,
+    prev: Option<Text<'a>>,
+    next: Option<Text<'a>>,
 }
 
 #[derive(Serialize, Deserialize)]
-struct ObstacleRec {
-    obstacle_token: Option<String>,
-    scene_token: Option<String>,
+#[serde(bound(deserialize = "'de: 'a"))]
+struct ObstacleRec<'a> {
+    obstacle_token: Option<Text<'a>>,
+    scene_token: Option<Text<'a>>,
     #[serde(rename = "type")]
-    obstacle_type: Option<String>,
+    obstacle_type: Option<Text<'a>>,
     size: Option<Vec<f64>>,
     coords: Option<Vec<f64>>,
     heading: Option<f64>,
+}
+
+/// A string of a record: borrowed from the file where it has no escapes, owned otherwise. (A
+/// plain `Cow` field is always owned once inside an `Option` or a `Vec`.)
+#[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(transparent)]
+struct Text<'a>(Cow<'a, str>);
+
+impl std::ops::Deref for Text<'_> {
+    type Target = str;
+    fn deref(&self) -> &str {
+        &self.0
+    }
+}
+
+impl std::borrow::Borrow<str> for Text<'_> {
+    fn borrow(&self) -> &str {
+        &self.0
+    }
+}
+
+impl<'a> From<&'a str> for Text<'a> {
+    fn from(s: &'a str) -> Text<'a> {
+        Text(Cow::Borrowed(s))
+    }
+}
+
+impl<'de: 'a, 'a> Deserialize<'de> for Text<'a> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Text<'a>, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = Text<'de>;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a string")
+            }
+            fn visit_borrowed_str<E>(self, s: &'de str) -> Result<Text<'de>, E> {
+                Ok(Text(Cow::Borrowed(s)))
+            }
+            fn visit_str<E>(self, s: &str) -> Result<Text<'de>, E> {
+                Ok(Text(Cow::Owned(s.to_string())))
+            }
+        }
+        d.deserialize_str(Visitor)
+    }
 }

@@ -1,10 +1,10 @@
 //! Reads the five DLP files of a recording into a [`Recording`], following token links and
 //! checking every field; each error names the file, the token and the field.
 
-use super::{AgentRec, FrameRec, InstanceRec, ObstacleRec, SceneRec, found, recording_names};
+use super::{AgentRec, FrameRec, InstanceRec, ObstacleRec, SceneRec, Text, found, recording_names};
 use crate::scene::{AgentType, Obstacle, Recording, State, Track};
 use crate::{Error, Result};
-use serde::de::DeserializeOwned;
+use serde::Deserialize;
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
@@ -25,20 +25,20 @@ fn json_error(path: &Path, e: serde_json::Error) -> Error {
     Error::format(path, format!("line {} column {}", e.line(), e.column()), format!("invalid JSON: {e}"))
 }
 
-/// Parses an object of records keyed by token; an error names the token and the field.
-fn parse_keyed<T: DeserializeOwned>(path: &Path) -> Result<HashMap<String, T>> {
-    let bytes = crate::error::read_file(path)?;
+/// Parses `bytes`, the file `path`: an object of records keyed by token, borrowing from the
+/// bytes; an error names the token and the field.
+fn parse_keyed<'a, T: Deserialize<'a>>(path: &Path, bytes: &'a [u8]) -> Result<HashMap<Text<'a>, T>> {
     // A well-formed file decodes in one pass; only a failing one is decoded again, record by
     // record, for an error that names the token and the field.
-    if let Ok(records) = serde_json::from_slice(&bytes) {
+    if let Ok(records) = serde_json::from_slice(bytes) {
         return Ok(records);
     }
-    let raw: HashMap<String, &serde_json::value::RawValue> = serde_json::from_slice(&bytes).map_err(|e| json_error(path, e))?;
+    let raw: HashMap<Text<'a>, &'a serde_json::value::RawValue> =
+        serde_json::from_slice(bytes).map_err(|e| json_error(path, e))?;
     raw.into_iter()
-        .map(|(token, value)| {
-            crate::plain_json::decode(value.get().as_bytes())
-                .map(|rec| (token.clone(), rec))
-                .map_err(|f| Error::format(path, format!("token {token}"), format!("field `{}`: {}", f.field, f.words())))
+        .map(|(token, value)| match crate::plain_json::decode(value.get().as_bytes()) {
+            Ok(rec) => Ok((token, rec)),
+            Err(f) => Err(Error::format(path, format!("token {}", &*token), format!("field `{}`: {}", f.field, f.words()))),
         })
         .collect()
 }
@@ -63,29 +63,29 @@ impl At<'_> {
         if v.is_finite() { Ok(v) } else { Err(self.err(format!("field `{field}` is not a finite number"))) }
     }
 
-    fn pair(&self, value: Option<Vec<f64>>, field: &str) -> Result<[f64; 2]> {
-        match self.req(value, field)?.as_slice() {
+    fn pair(&self, value: Option<&[f64]>, field: &str) -> Result<[f64; 2]> {
+        match self.req(value, field)? {
             [a, b] if a.is_finite() && b.is_finite() => Ok([*a, *b]),
             [_, _] => Err(self.err(format!("field `{field}` holds a value that is not a finite number"))),
             other => Err(self.err(format!("field `{field}` must hold 2 numbers, found {}", other.len()))),
         }
     }
 
-    fn size(&self, value: Option<Vec<f64>>) -> Result<[f64; 2]> {
+    fn size(&self, value: Option<&[f64]>) -> Result<[f64; 2]> {
         let size = self.pair(value, "size")?;
         if size.iter().any(|v| *v < 0.0) { Err(self.err("field `size` is negative")) } else { Ok(size) }
     }
 
-    fn agent_type(&self, value: Option<String>, report: &mut ReadReport) -> Result<AgentType> {
+    fn agent_type(&self, value: Option<&str>, report: &mut ReadReport) -> Result<AgentType> {
         let name = self.req(value, "type")?;
-        Ok(AgentType::from_name(&name).unwrap_or_else(|| {
-            *report.unknown_types.entry(name).or_default() += 1;
+        Ok(AgentType::from_name(name).unwrap_or_else(|| {
+            *report.unknown_types.entry(name.to_string()).or_default() += 1;
             AgentType::Undefined
         }))
     }
 }
 
-fn lookup<'a, T>(records: &'a HashMap<String, T>, token: &str, file: &Path, from: &At, field: &str) -> Result<&'a T> {
+fn lookup<'m, T>(records: &'m HashMap<Text<'_>, T>, token: &str, file: &Path, from: &At, field: &str) -> Result<&'m T> {
     records
         .get(token)
         .ok_or_else(|| from.err(format!("field `{field}` points to token {token}, which is not in {}", file.display())))
@@ -100,9 +100,11 @@ pub fn read_recording(dir: &Path, name: &str) -> Result<(Recording, ReadReport)>
     let (frame_times, frame_index) = read_frames(dir, name, &scene, &at, &mut report)?;
 
     let agents_path = found(dir, name, "agents");
-    let agents: HashMap<String, AgentRec> = parse_keyed(&agents_path)?;
+    let agent_bytes = crate::error::read_file(&agents_path)?;
+    let agents: HashMap<Text, AgentRec> = parse_keyed(&agents_path, &agent_bytes)?;
     let instances_path = found(dir, name, "instances");
-    let instances: HashMap<String, InstanceRec> = parse_keyed(&instances_path)?;
+    let instance_bytes = crate::error::read_file(&instances_path)?;
+    let instances: HashMap<Text, InstanceRec> = parse_keyed(&instances_path, &instance_bytes)?;
     let mut tracks = Vec::new();
     let mut linked = 0;
     for token in at.req(scene.agents, "agents")? {
@@ -115,15 +117,16 @@ pub fn read_recording(dir: &Path, name: &str) -> Result<(Recording, ReadReport)>
     report.unlinked_instances = instances.len().saturating_sub(linked);
 
     let obstacles_path = found(dir, name, "obstacles");
-    let obstacle_recs: HashMap<String, ObstacleRec> = parse_keyed(&obstacles_path)?;
+    let obstacle_bytes = crate::error::read_file(&obstacles_path)?;
+    let obstacle_recs: HashMap<Text, ObstacleRec> = parse_keyed(&obstacles_path, &obstacle_bytes)?;
     let mut obstacles = Vec::new();
     for token in at.req(scene.obstacles, "obstacles")? {
         let o = lookup(&obstacle_recs, &token, &obstacles_path, &at, "obstacles")?;
         let oa = At { file: &obstacles_path, token: &token };
-        let [x, y] = oa.pair(o.coords.clone(), "coords")?;
+        let [x, y] = oa.pair(o.coords.as_deref(), "coords")?;
         obstacles.push(Obstacle {
-            agent_type: oa.agent_type(o.obstacle_type.clone(), &mut report)?,
-            size: oa.size(o.size.clone())?,
+            agent_type: oa.agent_type(o.obstacle_type.as_deref(), &mut report)?,
+            size: oa.size(o.size.as_deref())?,
             x,
             y,
             heading: oa.finite(o.heading, "heading")?,
@@ -151,7 +154,8 @@ fn read_frames(
     report: &mut ReadReport,
 ) -> Result<(Vec<f64>, HashMap<String, usize>)> {
     let path = found(dir, name, "frames");
-    let frames: HashMap<String, FrameRec> = parse_keyed(&path)?;
+    let bytes = crate::error::read_file(&path)?;
+    let frames: HashMap<Text, FrameRec> = parse_keyed(&path, &bytes)?;
     let mut times: Vec<f64> = Vec::new();
     let mut index = HashMap::new();
     let mut token = at.req(scene.first_frame.clone(), "first_frame")?;
@@ -172,7 +176,7 @@ fn read_frames(
             return Err(fa.err("the frame chain loops back to this frame"));
         }
         times.push(t);
-        let next = fa.req(frame.next.clone(), "next")?;
+        let next = fa.req(frame.next.as_deref(), "next")?.to_string();
         referrer = (path.clone(), token.clone(), "next");
         last = std::mem::replace(&mut token, next);
     }
@@ -188,22 +192,22 @@ fn read_track(
     agent_token: &str,
     agent: &AgentRec,
     a: &At,
-    instances: &HashMap<String, InstanceRec>,
+    instances: &HashMap<Text, InstanceRec>,
     path: &Path,
     frame_index: &HashMap<String, usize>,
     report: &mut ReadReport,
 ) -> Result<Track> {
-    let agent_type = a.agent_type(agent.agent_type.clone(), report)?;
-    let size = a.size(agent.size.clone())?;
+    let agent_type = a.agent_type(agent.agent_type.as_deref(), report)?;
+    let size = a.size(agent.size.as_deref())?;
     let mut states: Vec<State> = Vec::new();
     let mut first_frame = 0;
-    let mut token = a.req(agent.first_instance.clone(), "first_instance")?;
-    let (mut prev_token, mut field) = (agent_token.to_string(), "first_instance");
+    let mut token = a.req(agent.first_instance.as_deref(), "first_instance")?;
+    let (mut prev_token, mut field) = (agent_token, "first_instance");
     let mut prev_file = a.file;
     while !token.is_empty() {
-        let from = At { file: prev_file, token: &prev_token };
-        let inst = lookup(instances, &token, path, &from, field)?;
-        let ia = At { file: path, token: &token };
+        let from = At { file: prev_file, token: prev_token };
+        let inst = lookup(instances, token, path, &from, field)?;
+        let ia = At { file: path, token };
         if ia.req(inst.agent_token.as_deref(), "agent_token")? != agent_token {
             return Err(ia.err(format!("field `agent_token` does not name agent {agent_token}, whose chain reaches it")));
         }
@@ -219,13 +223,13 @@ fn read_track(
                 first_frame + states.len() - 1
             )));
         }
-        let [x, y] = ia.pair(inst.coords.clone(), "coords")?;
+        let [x, y] = ia.pair(inst.coords.as_deref(), "coords")?;
         let speed = ia.finite(inst.speed, "speed")?;
         if speed < 0.0 {
             return Err(ia.err("field `speed` is negative; DLP stores the absolute speed"));
         }
         let accel = match &inst.acceleration {
-            Some(_) => ia.pair(inst.acceleration.clone(), "acceleration")?,
+            Some(accel) => ia.pair(Some(accel), "acceleration")?,
             None => {
                 report.missing_acceleration += 1;
                 [0.0, 0.0]
@@ -235,7 +239,7 @@ fn read_track(
         if states.len() > frame_index.len() {
             return Err(ia.err("the instance chain is longer than the recording: it loops"));
         }
-        let next = ia.req(inst.next.clone(), "next")?;
+        let next = ia.req(inst.next.as_deref(), "next")?;
         (prev_token, field, prev_file) = (token, "next", path);
         token = next;
     }

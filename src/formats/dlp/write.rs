@@ -1,7 +1,7 @@
 //! Writes a [`Recording`] as the five DLP files. Tokens are SHA-1 digests of the recording name,
 //! the record kind and its index, so the same recording always gets the same tokens.
 
-use super::{AgentRec, FrameRec, InstanceRec, ObstacleRec, SceneRec, file_of};
+use super::{AgentRec, FrameRec, InstanceRec, ObstacleRec, SceneRec, Text, file_of};
 use crate::scene::Recording;
 use crate::{Error, Result};
 use serde::Serialize;
@@ -31,7 +31,7 @@ fn write_file(path: &Path, gzip: bool, body: impl FnOnce(&mut dyn Write) -> std:
 }
 
 /// Writes `records` as one JSON object keyed by token, without building it in memory.
-fn write_keyed<T: Serialize>(path: &Path, gzip: bool, records: impl Iterator<Item = (String, T)>) -> Result<()> {
+fn write_keyed<'t, T: Serialize>(path: &Path, gzip: bool, records: impl Iterator<Item = (&'t String, T)>) -> Result<()> {
     write_file(path, gzip, |out| {
         out.write_all(b"{")?;
         for (i, (tok, rec)) in records.enumerate() {
@@ -45,8 +45,13 @@ fn write_keyed<T: Serialize>(path: &Path, gzip: bool, records: impl Iterator<Ite
     })
 }
 
-fn link(tokens: &[String], i: usize, step: isize) -> String {
-    i.checked_add_signed(step).and_then(|j| tokens.get(j)).cloned().unwrap_or_default()
+fn link(tokens: &[String], i: usize, step: isize) -> Option<Text<'_>> {
+    text(i.checked_add_signed(step).and_then(|j| tokens.get(j)).map_or("", String::as_str))
+}
+
+/// A record's string field, borrowed from the writer's own.
+fn text(s: &str) -> Option<Text<'_>> {
+    Some(s.into())
 }
 
 /// Writes `rec` into `dir` as `NAME_{scene,frames,agents,instances,obstacles}.json`.
@@ -83,35 +88,35 @@ fn write_as(dir: &Path, rec: &Recording, gzip: bool) -> Result<()> {
         obstacles: Some(obstacle_tokens.clone()),
     };
 
-    let mut per_frame: Vec<Vec<String>> = vec![Vec::new(); rec.frame_count()];
+    let mut per_frame: Vec<Vec<Text>> = vec![Vec::new(); rec.frame_count()];
     for (track, tokens) in rec.tracks.iter().zip(&instance_tokens) {
         for (k, tok) in tokens.iter().enumerate() {
-            per_frame[track.first_frame + k].push(tok.clone());
+            per_frame[track.first_frame + k].push(tok.as_str().into());
         }
     }
     let frames = per_frame.into_iter().enumerate().map(|(i, instances)| {
         let rec = FrameRec {
-            frame_token: Some(frame_tokens[i].clone()),
-            scene_token: Some(scene_token.clone()),
+            frame_token: text(&frame_tokens[i]),
+            scene_token: text(&scene_token),
             timestamp: Some(rec.frame_times[i]),
-            prev: Some(link(&frame_tokens, i, -1)),
-            next: Some(link(&frame_tokens, i, 1)),
+            prev: link(&frame_tokens, i, -1),
+            next: link(&frame_tokens, i, 1),
             instances: Some(instances),
         };
-        (frame_tokens[i].clone(), rec)
+        (&frame_tokens[i], rec)
     });
     write_keyed(&file_of(dir, name, "frames", gzip), gzip, frames)?;
 
     let agents = rec.tracks.iter().enumerate().map(|(a, t)| {
         let rec = AgentRec {
-            agent_token: Some(agent_tokens[a].clone()),
-            scene_token: Some(scene_token.clone()),
-            agent_type: Some(t.agent_type.name().to_string()),
+            agent_token: text(&agent_tokens[a]),
+            scene_token: text(&scene_token),
+            agent_type: text(t.agent_type.name()),
             size: Some(t.size.to_vec()),
-            first_instance: Some(instance_tokens[a].first().cloned().unwrap_or_default()),
-            last_instance: Some(instance_tokens[a].last().cloned().unwrap_or_default()),
+            first_instance: text(instance_tokens[a].first().map_or("", String::as_str)),
+            last_instance: text(instance_tokens[a].last().map_or("", String::as_str)),
         };
-        (agent_tokens[a].clone(), rec)
+        (&agent_tokens[a], rec)
     });
     write_keyed(&file_of(dir, name, "agents", gzip), gzip, agents)?;
 
@@ -119,33 +124,33 @@ fn write_as(dir: &Path, rec: &Recording, gzip: bool) -> Result<()> {
         let (tokens, agent, frames) = (&instance_tokens[a], &agent_tokens[a], &frame_tokens);
         t.states.iter().enumerate().map(move |(k, s)| {
             let rec = InstanceRec {
-                instance_token: Some(tokens[k].clone()),
-                agent_token: Some(agent.clone()),
-                frame_token: Some(frames[t.first_frame + k].clone()),
+                instance_token: text(&tokens[k]),
+                agent_token: text(agent),
+                frame_token: text(&frames[t.first_frame + k]),
                 coords: Some(vec![s.x, s.y]),
                 heading: Some(s.heading),
                 // The DLP files store the absolute speed; the reader recovers the sign.
                 speed: Some(s.speed.abs()),
                 acceleration: Some(s.accel.to_vec()),
-                mode: Some(String::new()),
-                prev: Some(link(tokens, k, -1)),
-                next: Some(link(tokens, k, 1)),
+                mode: text(""),
+                prev: link(tokens, k, -1),
+                next: link(tokens, k, 1),
             };
-            (tokens[k].clone(), rec)
+            (&tokens[k], rec)
         })
     });
     write_keyed(&file_of(dir, name, "instances", gzip), gzip, instances)?;
 
     let obstacles = rec.obstacles.iter().enumerate().map(|(i, o)| {
         let rec = ObstacleRec {
-            obstacle_token: Some(obstacle_tokens[i].clone()),
-            scene_token: Some(scene_token.clone()),
-            obstacle_type: Some(o.agent_type.name().to_string()),
+            obstacle_token: text(&obstacle_tokens[i]),
+            scene_token: text(&scene_token),
+            obstacle_type: text(o.agent_type.name()),
             size: Some(o.size.to_vec()),
             coords: Some(vec![o.x, o.y]),
             heading: Some(o.heading),
         };
-        (obstacle_tokens[i].clone(), rec)
+        (&obstacle_tokens[i], rec)
     });
     write_keyed(&file_of(dir, name, "obstacles", gzip), gzip, obstacles)?;
     // The scene file last: recordings are listed by it, so one cut short is never listed.
