@@ -2,10 +2,10 @@
 //! of the path, whatever it must stop for within its braking distance), bounded acceleration, the
 //! junctions it crosses, and the claim it publishes of where it could still stop.
 
-use super::path::{Path, enclosing, near};
+use super::path::{Path, enclosing, overlap};
 use super::statics::bounds;
 use super::world::{DT, Role, World, boxes_meet};
-use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
+use crate::scene::geometry::{Point, rectangle};
 
 /// Braking beyond the driver's comfortable rate, when something appears close ahead, m/s².
 pub const MAX_BRAKE: f64 = 4.0;
@@ -182,7 +182,7 @@ impl World<'_> {
             // look-ahead step of every vehicle, so without collecting them).
             let (hit, vehicle) = nearby
                 .iter()
-                .filter(|(o, ..)| near(&f, o) && rectangles_overlap(&f, o))
+                .filter(|(o, ..)| overlap(&f, o))
                 .fold((false, None), |(_, v), &(_, ped, j)| (true, v.or((!ped).then_some(j))));
             // A crossing whose driver waits for this one does not hold it back; of two drivers
             // waiting for each other's crossing, the lower-numbered one goes.

@@ -5,10 +5,10 @@
 //! in a circle; where they do, a driver held up beyond their patience goes as soon as the way
 //! itself is clear. Pedestrians cross junctions freely; vehicles yield to them as they go.
 
-use super::path::{Path, near};
+use super::path::{Path, overlap};
 use super::statics::bounds;
 use super::world::{Role, World, boxes_meet};
-use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
+use crate::scene::geometry::{Point, rectangle};
 
 pub struct Junction {
     pub rect: [Point; 2],
@@ -71,7 +71,7 @@ impl Junction {
 }
 
 fn sweeps_meet(a: &[[Point; 4]], b: &[[Point; 4]]) -> bool {
-    a.iter().any(|f| b.iter().any(|g| near(f, g) && rectangles_overlap(f, g)))
+    a.iter().any(|f| b.iter().any(|g| overlap(f, g)))
 }
 
 impl World<'_> {
@@ -153,7 +153,7 @@ impl World<'_> {
         while at <= end {
             let q = path.pose(at);
             let f = rectangle(q.x, q.y, path.facing(q.theta), size[0], size[1]);
-            if others.iter().any(|o| near(&f, o) && rectangles_overlap(&f, o)) {
+            if others.iter().any(|o| overlap(&f, o)) {
                 return at - exit >= 1.5;
             }
             if at > exit + size[0] && self.junctions.iter().any(|jn| boxes_meet(&jn.rect, &bounds(&f))) {
@@ -176,7 +176,7 @@ impl World<'_> {
                     return true;
                 }
                 c.entered |= inside;
-                if let Some(k) = c.sweep.iter().position(|f| near(f, &body) && rectangles_overlap(f, &body)) {
+                if let Some(k) = c.sweep.iter().position(|f| overlap(f, &body)) {
                     c.sweep.drain(..k);
                 }
                 !c.entered || inside

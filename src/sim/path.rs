@@ -3,7 +3,7 @@
 //! kinematic bicycle model steered at δ = atan(wheelbase · κ); building every path from pieces with
 //! |κ| ≤ κ_max is what enforces the steering limit.
 
-use crate::scene::geometry::{Point, rectangle};
+use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
 
 /// Longest step between stored samples, metres.
 const MAX_STEP: f64 = 0.1;
@@ -230,8 +230,13 @@ pub fn circles_meet((a, ra): (Point, f64), (b, rb): (Point, f64)) -> bool {
 }
 
 /// A cheap test that two quadrilaterals may overlap: their bounding circles meet.
-pub fn near(a: &[Point; 4], b: &[Point; 4]) -> bool {
+fn near(a: &[Point; 4], b: &[Point; 4]) -> bool {
     circles_meet(circle(a), circle(b))
+}
+
+/// Whether two footprints overlap: the cheap test first, then the exact one.
+pub fn overlap(a: &[Point; 4], b: &[Point; 4]) -> bool {
+    near(a, b) && rectangles_overlap(a, b)
 }
 
 #[cfg(test)]

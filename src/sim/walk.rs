@@ -4,10 +4,10 @@
 //! whoever stands in its way (to the right first, as people do), and after standing a while
 //! steps back.
 
-use super::path::{Path, circle, circles_meet, near};
+use super::path::{Path, circle, circles_meet, overlap};
 use super::statics::bounds;
 use super::world::{Agent, DT, Task, World, boxes_meet};
-use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
+use crate::scene::geometry::{Point, rectangle};
 
 /// Seconds after which a pedestrian who cannot move at all gives up and leaves the scene.
 const GIVE_UP: f64 = 30.0;
@@ -15,10 +15,6 @@ const GIVE_UP: f64 = 30.0;
 const SIDESTEP: f64 = 2.0;
 /// Seconds a pedestrian who stepped aside keeps to the new line before stepping back.
 const KEEP_ASIDE: f64 = 1.5;
-
-fn overlaps(f: &[Point; 4], c: &[Point; 4]) -> bool {
-    near(f, c) && rectangles_overlap(f, c)
-}
 
 impl World<'_> {
     /// The vehicles other than `i` with a claim that may meet `f`: those whose claim lies clear
@@ -42,7 +38,7 @@ impl World<'_> {
         };
         let look = place(s + 0.8, offset);
         let ahead = rectangle(look.0, look.1, look.2, size[0] + 0.3, size[1] + 0.3);
-        let in_claims = |f: &[Point; 4]| self.claims_near(i, f).any(|a| a.claim.iter().any(|c| overlaps(f, c)));
+        let in_claims = |f: &[Point; 4]| self.claims_near(i, f).any(|a| a.claim.iter().any(|c| overlap(f, c)));
         // Already inside a vehicle's claim: do not wait there, get out of it.
         let me = &self.agents[i];
         let around = rectangle(me.x, me.y, me.heading, size[0] + 0.4, size[1] + 0.4);
@@ -79,7 +75,7 @@ impl World<'_> {
         // Where vehicles could not stop in time, less what this pedestrian already stands on
         // (from which it may still walk away).
         let kept_out = |f: &[Point; 4]| {
-            self.claims_near(i, f).any(|a| a.claim_to_stop().iter().any(|c| overlaps(f, c) && !overlaps(&body, c)))
+            self.claims_near(i, f).any(|a| a.claim_to_stop().iter().any(|c| overlap(f, c) && !overlap(&body, c)))
         };
         let candidates = [(s_new, toward_path), (s_new, offset), (s, offset + 0.05 * side), (s, inward), (back, offset)];
         let free = candidates.into_iter().enumerate().filter(|(_, (_, o))| o.abs() <= SIDESTEP).find(|&(_, (at, o))| {

@@ -9,12 +9,12 @@
 //!   such a claim, wait for vehicles about to pass, and step around standing ones ([`super::walk`]).
 
 use super::junction::Junction;
-use super::path::{Path, Pose, circle, circles_meet, near};
+use super::path::{Path, Pose, circle, circles_meet, overlap};
 use super::roads::Roads;
 use super::statics::{Statics, bounds};
 use super::style::Style;
 use crate::lot::Stall;
-use crate::scene::geometry::{Point, rectangle, rectangles_overlap};
+use crate::scene::geometry::{Point, rectangle};
 use crate::scene::{AgentType, State};
 use std::collections::VecDeque;
 
@@ -405,8 +405,7 @@ impl World<'_> {
             .filter(|(j, a)| *j != me && a.active && a.parked)
             .map(|(_, a)| a.footprint())
             .collect();
-        path.footprints(size, 0.25)
-            .any(|f| self.statics.hits(&f) || parked.iter().any(|o| near(&f, o) && rectangles_overlap(&f, o)))
+        path.footprints(size, 0.25).any(|f| self.statics.hits(&f) || parked.iter().any(|o| overlap(&f, o)))
     }
 
     /// Whether `f` would overlap another active agent (or, for pedestrians, a static outline).
@@ -415,8 +414,7 @@ impl World<'_> {
         let around = circle(f);
         let close = |a: &Agent| circles_meet(around, ([a.x, a.y], (a.size[0] * a.size[0] + a.size[1] * a.size[1]).sqrt() / 2.0));
         let others = self.agents.iter().enumerate().filter(|(j, a)| *j != i && a.active && close(a));
-        others.map(|(_, a)| a.footprint()).any(|o| near(f, &o) && rectangles_overlap(f, &o))
-            || (with_statics && self.statics.hits(f))
+        others.map(|(_, a)| a.footprint()).any(|o| overlap(f, &o)) || (with_statics && self.statics.hits(f))
     }
 
     /// Whether a new agent's footprint `f` would be clear of everyone, with `margin` metres.
