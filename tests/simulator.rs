@@ -244,6 +244,29 @@ fn drivers_who_plan_again_move_on_from_where_they_stand() {
 }
 
 #[test]
+fn drivers_with_nowhere_to_go_stay_in_the_lot_and_move_on() {
+    // Searching drivers once rolled on past the dead end of an aisle and out of the lot (to
+    // x = 149–150 m in DJI_0005 and DJI_0014) and stood there to the end; drivers with no plan
+    // and no room to turn once stood in the aisle, planning again every few seconds, for minutes
+    // (406 s in DJI_0012, whose real layout leaves few stalls free). Now they stop before the end
+    // and turn round, or back up a little and plan again.
+    for index in [4, 13, 11] {
+        let (rec, _) = whole(index);
+        for t in rec.tracks.iter().filter(|t| t.agent_type.class() == Class::Vehicle) {
+            let x = t.states.iter().map(|s| s.x).fold(f64::MIN, f64::max);
+            assert!(x <= parkdiffusion::lot::SIZE[0], "{}: a vehicle at x = {x:.1} m, beyond the lot", rec.name);
+            if index == 11 {
+                let in_aisle = |y: f64| parkdiffusion::lot::AISLE_Y.iter().any(|a| (y - a).abs() < 3.0);
+                let standing: Vec<bool> = t.states.iter().map(|s| s.speed.abs() < 0.05 && in_aisle(s.y)).collect();
+                let longest = standing.split(|s| !s).map(|r| r.len()).max().unwrap_or(0);
+                // 255 s now, queues included.
+                assert!(longest <= 300 * 25, "{}: a vehicle stands in an aisle for {} s", rec.name, longest / 25);
+            }
+        }
+    }
+}
+
+#[test]
 fn a_crowd_of_pedestrians_does_not_lock_the_lot() {
     // DJI_0013 is one of the busiest of its ten: drivers and walkers must still get by each
     // other at junctions and on the entrance road (a crowd once let 7 vehicles in over 7 minutes).
@@ -308,8 +331,8 @@ fn gridlocks_are_rare() {
         }
     }
     let share = held as f64 / in_aisles as f64;
-    // 31.7 % now (DJI_0002, 0003, 0006; 35.4 % over the whole set, seven busy recordings in
-    // ten), 17 % on the draw of the simulator before with the same vehicle rules (the share moves
-    // by about 16 points with the draw alone), 51 % with the rules before those.
-    assert!(share < 0.35, "{:.1} % of vehicle frames in the aisles stand in a hold of over 30 s", 100.0 * share);
+    // 16.9 % now (DJI_0002, 0003, 0006; 16.5 % over the whole set), 31.7 % (35.4 %) while drivers
+    // with no way on stood for good, 51 % with the junction rules before those; the share moves
+    // by about 16 points with the draw alone.
+    assert!(share < 0.25, "{:.1} % of vehicle frames in the aisles stand in a hold of over 30 s", 100.0 * share);
 }

@@ -15,7 +15,7 @@ use std::path::Path;
 pub const DEFAULT_DATA: &str = "data/dlp-sim";
 const MANIFEST: &str = "simulated.json";
 /// Raised whenever the simulator's behaviour changes, so that older data is simulated again.
-pub const SIM_VERSION: u32 = 7;
+pub const SIM_VERSION: u32 = 8;
 
 #[derive(Serialize, Deserialize, PartialEq)]
 struct Manifest {

@@ -53,6 +53,9 @@ pub struct SimConfig {
     pub departures_per_min: f64,
     /// Pedestrians who cross the lot without a car, per minute.
     pub walkers_per_min: f64,
+    /// The share of those who only pass along a corner of the lot, to the next edge; the others
+    /// walk to any edge or the entrance.
+    pub corner_walks: f64,
     /// Each recording's pedestrian rate is scaled by b = exp(u · spread), u its traffic level in
     /// [−1, 1] (three recordings in ten quiet, three near the top, four between), its vehicle
     /// rates by b^0.35: some recordings are much busier than others.
@@ -72,7 +75,8 @@ impl Default for SimConfig {
             warmup_s: 120.0,
             arrivals_per_min: 6.0,
             departures_per_min: 0.5,
-            walkers_per_min: 5.0,
+            walkers_per_min: 3.4,
+            corner_walks: 0.2,
             spread: 2.2,
             tracker_noise: true,
         }
@@ -197,8 +201,7 @@ pub fn simulate_recording(cfg: &SimConfig, index: usize) -> (Recording, SimStats
         if walkers.get(next_walker).is_some_and(|&w| w <= t) {
             next_walker += 1;
             let a = random_exit(&world, &mut rng);
-            // Most of them only pass along a corner of the lot, to the next edge.
-            let b = if rng.random::<f64>() < 0.7 { next_exit(&world, a) } else { random_exit(&world, &mut rng) };
+            let b = if rng.random::<f64>() < cfg.corner_walks { next_exit(&world, a) } else { random_exit(&world, &mut rng) };
             if a != b {
                 waiting.push(Walk { from: Place::Node(a), to: Place::Node(b), car: None });
             }

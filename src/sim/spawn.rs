@@ -227,15 +227,15 @@ pub fn handle(world: &mut World, event: Event, stats: &mut SimStats, waiting: &m
     }
 }
 
-/// A searching driver with nowhere to go from here turns round at a dead end, or else pulls up
-/// and plans again after `seconds`.
+/// A searching driver with nowhere to go from here turns round at a dead end, or backs up a
+/// little where that is clear, or else pulls up; then plans again (after `seconds`, pulled up).
 fn stand_or_turn(world: &mut World, car: usize, seconds: f64, stats: &mut SimStats) {
     let tasks = match vehicle::turn_around(world, car) {
         Some(tasks) => {
             stats.turned_round += 1;
             tasks
         }
-        None => vehicle::pull_up(&world.agents[car], seconds),
+        None => vehicle::back_off(world, car).unwrap_or_else(|| vehicle::pull_up(&world.agents[car], seconds)),
     };
     world.agents[car].tasks = tasks.into();
 }

@@ -10,7 +10,7 @@ use super::path::{Path, Piece, Pose};
 use super::roads::{OnEdge, has_u_turn, offset_right};
 use super::statics::bounds;
 use super::world::{Task, World};
-use crate::lot::{AISLE_Y, Stall};
+use crate::lot::{AISLE_EAST_END, AISLE_Y, Stall};
 use crate::scene::geometry::Point;
 use rand::Rng;
 use rand::seq::SliceRandom;
@@ -33,6 +33,11 @@ pub const MIN_RADIUS: f64 = 4.2;
 const RADII: [f64; 3] = [4.4, 5.3, 6.3];
 /// How far along its lane a vehicle that plans again off it (after turning round, say) rejoins it, m.
 const JOIN: f64 = 7.0;
+/// A searching driver whose taken stall lies this close before the dead end of an aisle stops
+/// there instead of rolling on, metres.
+const DEAD_END_STOP: f64 = 20.0;
+/// Speed of a driver backing up to plan again, m/s.
+const BACK_OFF_SPEED: f64 = 1.0;
 
 /// A route's centre line turned into the right-hand lane, if it is drivable. A vehicle planning
 /// again from where it stands (`at`; off its lane after turning round, say) starts from there
@@ -183,8 +188,13 @@ pub fn plan_arrival(
             }
             if search {
                 // Drives up to the taken stall, sees it taken and plans again from there without
-                // stopping (a stop in the lane would hold up everyone behind).
-                return Some(Arrival { stall: None, tasks: vec![Task::Exit(lane), Task::Replan] });
+                // stopping (a stop in the lane would hold up everyone behind) — unless the aisle
+                // ends just beyond it: there the driver slows to a stop and plans (or turns
+                // round) standing, rather than rolling on into the dead end.
+                let eastwards = lane.heading(lane.length()).cos() > 0.0;
+                let at_the_end = eastwards && world.roads.dead_end(edge.b) && AISLE_EAST_END - point[0] < DEAD_END_STOP;
+                let drive = if at_the_end { Task::Follow(lane, f64::INFINITY) } else { Task::Exit(lane) };
+                return Some(Arrival { stall: None, tasks: vec![drive, Task::Replan] });
             }
             let mut tasks = vec![
                 Task::Follow(lane, f64::INFINITY),
@@ -325,14 +335,32 @@ pub fn turn_around(world: &World, car: usize) -> Option<Vec<Task>> {
     None
 }
 
+/// A driver standing with no plan and no room to turn round (in a junction, beside parked
+/// cars) backs straight up the way they came, a few metres where that is clear, and plans again
+/// from there.
+pub fn back_off(world: &World, car: usize) -> Option<Vec<Task>> {
+    let a = &world.agents[car];
+    if a.speed.abs() > 0.05 {
+        return None;
+    }
+    let travel = Pose { x: a.x, y: a.y, theta: a.heading + PI };
+    [6.0, 4.0, 2.5].into_iter().find_map(|length| {
+        let path = Path::from_pieces(travel, &[Piece { length, curvature: 0.0 }], true);
+        let clear = path.footprints(grow(a.size), 0.5).all(|f| !world.collides(car, &f, true));
+        clear.then(|| vec![Task::Follow(path, BACK_OFF_SPEED), Task::Wait(1.0), Task::Replan])
+    })
+}
+
 /// For a searching driver with no plan: pull up straight ahead at the comfortable braking rate
-/// (not at once), wait `seconds` and plan again.
+/// (not at once; harder where the aisle ends sooner), wait `seconds` and plan again.
 pub fn pull_up(agent: &super::world::Agent, seconds: f64) -> Vec<Task> {
     let v = agent.speed.abs();
     let mut tasks = Vec::new();
     if v > 0.05 {
-        let pose = Pose { x: agent.x, y: agent.y, theta: agent.heading + if agent.speed < 0.0 { PI } else { 0.0 } };
-        let length = v * v / (2.0 * agent.style.brake) + 0.3;
+        let theta = agent.heading + if agent.speed < 0.0 { PI } else { 0.0 };
+        let pose = Pose { x: agent.x, y: agent.y, theta };
+        let room = if theta.cos() > 0.0 { AISLE_EAST_END - agent.x } else { agent.x - crate::lot::COLUMN_X[0] };
+        let length = (v * v / (2.0 * agent.style.brake) + 0.3).min(room.max(0.3));
         tasks.push(Task::Follow(Path::from_pieces(pose, &[Piece { length, curvature: 0.0 }], agent.speed < 0.0), f64::INFINITY));
     }
     tasks.extend([Task::Wait(seconds), Task::Replan]);
