@@ -210,6 +210,11 @@ fn the_tracker_jitters_what_it_records_and_a_seed_still_fixes_it() {
     assert!((0.02..0.2).contains(&mean), "mean tracking error {mean:.3} m");
 }
 
+/// Whether `y` lies in an aisle (within 3 m of its centre line).
+fn in_aisle(y: f64) -> bool {
+    parkdiffusion::lot::AISLE_Y.iter().any(|a| (y - a).abs() < 3.0)
+}
+
 /// Recording `index` of the default set, whole and recorded exactly.
 fn whole(index: usize) -> (Recording, parkdiffusion::sim::SimStats) {
     simulate_recording(&SimConfig { tracker_noise: false, ..SimConfig::default() }, index)
@@ -256,7 +261,6 @@ fn drivers_with_nowhere_to_go_stay_in_the_lot_and_move_on() {
             let x = t.states.iter().map(|s| s.x).fold(f64::MIN, f64::max);
             assert!(x <= parkdiffusion::lot::SIZE[0], "{}: a vehicle at x = {x:.1} m, beyond the lot", rec.name);
             if index == 11 {
-                let in_aisle = |y: f64| parkdiffusion::lot::AISLE_Y.iter().any(|a| (y - a).abs() < 3.0);
                 let standing: Vec<bool> = t.states.iter().map(|s| s.speed.abs() < 0.05 && in_aisle(s.y)).collect();
                 let longest = standing.split(|s| !s).map(|r| r.len()).max().unwrap_or(0);
                 // 255 s now, queues included.
@@ -323,7 +327,6 @@ fn gridlocks_are_rare() {
     for index in [1, 2, 5] {
         let (rec, _) = whole(index);
         for t in rec.tracks.iter().filter(|t| t.agent_type.class() == Class::Vehicle) {
-            let in_aisle = |y: f64| parkdiffusion::lot::AISLE_Y.iter().any(|a| (y - a).abs() < 3.0);
             in_aisles += t.states.iter().filter(|s| in_aisle(s.y)).count();
             let standing: Vec<bool> = t.states.iter().map(|s| s.speed.abs() < 0.05 && in_aisle(s.y)).collect();
             // Frames of standing runs longer than 30 s.

@@ -359,7 +359,12 @@ pub fn pull_up(agent: &super::world::Agent, seconds: f64) -> Vec<Task> {
     if v > 0.05 {
         let theta = agent.heading + if agent.speed < 0.0 { PI } else { 0.0 };
         let pose = Pose { x: agent.x, y: agent.y, theta };
-        let room = if theta.cos() > 0.0 { AISLE_EAST_END - agent.x } else { agent.x - crate::lot::COLUMN_X[0] };
+        // Along an aisle, the aisle's end bounds the stop; on a column nothing does here.
+        let room = match theta.cos() {
+            c if c > 0.7 => AISLE_EAST_END - agent.x,
+            c if c < -0.7 => agent.x - crate::lot::COLUMN_X[0],
+            _ => f64::INFINITY,
+        };
         let length = (v * v / (2.0 * agent.style.brake) + 0.3).min(room.max(0.3));
         tasks.push(Task::Follow(Path::from_pieces(pose, &[Piece { length, curvature: 0.0 }], agent.speed < 0.0), f64::INFINITY));
     }
