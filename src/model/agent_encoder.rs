@@ -13,6 +13,26 @@ use candle_nn::{Conv1d, Conv1dConfig, Linear, VarBuilder};
 /// the same relative to the ego.
 const SCALE: [f32; FEATURES] = [0.1, 0.1, 1.0, 0.3, 0.3, 0.3, 0.1, 0.1, 1.0, 0.3, 0.3, 0.3];
 
+/// The features derived from the state per step (see [`derived`]), and all inputs of a step: the
+/// state, the derived features and the step mask.
+const DERIVED: usize = 8;
+const INPUT: usize = FEATURES + DERIVED + 1;
+
+/// What a linear layer cannot read off the raw state: the cosine and sine of the heading and of
+/// the heading relative to the ego (no jump at ±π), the velocity vector v·(cos h, sin h), and the
+/// position relative to the agent's current one (the agent-centric view of its path), each scaled
+/// to unit size. `masked` [b, a, t, F] holds zeros in the padded steps, the current step last.
+fn derived(masked: &Tensor) -> Result<Tensor> {
+    let t = masked.dim(2)?;
+    let column = |i: usize| masked.narrow(3, i, 1);
+    let (heading, speed, relative) = (column(2)?, column(3)?, column(8)?);
+    let (cos, sin) = (heading.cos()?, heading.sin()?);
+    let position = masked.narrow(3, 0, 2)?;
+    let moved = position.broadcast_sub(&position.narrow(2, t - 1, 1)?)?;
+    let velocity = [(cos.mul(&speed)? * 0.3)?, (sin.mul(&speed)? * 0.3)?];
+    Tensor::cat(&[&cos, &sin, &relative.cos()?, &relative.sin()?, &velocity[0], &velocity[1], &(moved * 0.2)?], 3)
+}
+
 pub struct AgentEncoder {
     project: Linear,
     layers: Vec<EncoderLayer>,
@@ -24,13 +44,12 @@ pub struct AgentEncoder {
 
 impl AgentEncoder {
     pub fn new(history: usize, dim: usize, heads: usize, layers: usize, vb: VarBuilder) -> Result<AgentEncoder> {
-        let input = FEATURES + 1;
         let layers =
             (0..layers).map(|i| EncoderLayer::new(dim, heads, 2 * dim, vb.pp(format!("layer{i}")))).collect::<Result<_>>()?;
         Ok(AgentEncoder {
-            project: linear(history * input, dim, vb.pp("project"))?,
+            project: linear(history * INPUT, dim, vb.pp("project"))?,
             layers,
-            conv: conv1d(input, dim, 3, Conv1dConfig { padding: 1, ..Default::default() }, vb.pp("conv"))?,
+            conv: conv1d(INPUT, dim, 3, Conv1dConfig { padding: 1, ..Default::default() }, vb.pp("conv"))?,
             gru: Gru::new(dim, dim, vb.pp("gru"))?,
             out: linear(2 * dim, dim, vb.pp("out"))?,
             scale: Tensor::new(&SCALE, vb.device())?,
@@ -40,17 +59,20 @@ impl AgentEncoder {
     /// `features` [b, a, t, F], `step_mask` [b, a, t], `agent_mask` [b, a] → [b, a, dim].
     pub fn forward(&self, features: &Tensor, step_mask: &Tensor, agent_mask: &Tensor) -> Result<Tensor> {
         let (b, a, t, _) = features.dims4()?;
-        // Whatever a padded step holds is zeroed here, so that it cannot reach any output; the
-        // step mask rides along as a feature, so that a missing step is not a zero state.
+        // Whatever a padded step holds is zeroed here, before anything is derived from it, so that
+        // it cannot reach any output; the step mask rides along as a feature, so that a missing
+        // step is not a zero state.
         let mask = step_mask.unsqueeze(3)?;
-        let x = Tensor::cat(&[&features.broadcast_mul(&self.scale)?.broadcast_mul(&mask)?, &mask], 3)?;
-        let projected = apply(&self.project, &x.reshape((b, a, t * (FEATURES + 1)))?)?;
+        let masked = features.broadcast_mul(&mask)?;
+        let derived = derived(&masked)?.broadcast_mul(&mask)?;
+        let x = Tensor::cat(&[&masked.broadcast_mul(&self.scale)?, &derived, &mask], 3)?;
+        let projected = apply(&self.project, &x.reshape((b, a, t * INPUT))?)?;
         let mut refined = projected.clone();
         for layer in &self.layers {
             refined = layer.forward(&refined, agent_mask)?;
         }
         let social = (projected + refined)?;
-        let steps = x.reshape((b * a, t, FEATURES + 1))?.transpose(1, 2)?.contiguous()?;
+        let steps = x.reshape((b * a, t, INPUT))?.transpose(1, 2)?.contiguous()?;
         let last = self.temporal(&steps, &step_mask.reshape((b * a, t))?)?.reshape((b, a, ()))?;
         apply(&self.out, &Tensor::cat(&[&social, &last], 2)?)
     }
@@ -77,7 +99,7 @@ mod tests {
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
         let encoder = AgentEncoder::new(5, 8, 2, 1, vb.clone()).unwrap();
-        let steps = Tensor::randn(0f32, 1.0, (1, FEATURES + 1, 5), &Device::Cpu).unwrap();
+        let steps = Tensor::randn(0f32, 1.0, (1, INPUT, 5), &Device::Cpu).unwrap();
         let observed = Tensor::new(&[[0f32, 0.0, 1.0, 1.0, 1.0]], &Device::Cpu).unwrap();
         let held = encoder.temporal(&steps, &observed).unwrap();
         // The same GRU run over the three observed steps alone.

@@ -3,7 +3,8 @@
 //! - Vehicles (and cyclists, which also carry momentum) are point masses: p' = v, v' = u, with
 //!   ||u|| ≤ μ·g (μ = 0.7, g = 9.81), bounded smoothly: u ← μg · tanh(|u| / μg) · u / |u|.
 //!   For a control held over a step Heun is exact: p += v·dt + u·dt²/2, v += u·dt.
-//! - Pedestrians follow a first-order neural ODE, p' = f(p, u), f a small MLP.
+//! - Pedestrians follow a first-order neural ODE, p' = f(p, u) = u + g(p, u), g a small MLP: the
+//!   control is a velocity that g corrects (an MLP alone would first have to learn the identity).
 //! - The denoiser's last steps move the candidates a little, so the final vehicle trajectories are
 //!   held to the bound once more by [`clamp_acceleration`] (a no-op wherever they respect it).
 //!
@@ -89,7 +90,7 @@ impl Kinematics {
     /// Neural-ODE trajectories: `u` [n, K, T, 2] → positions [n, K, T, 2].
     pub fn pedestrian(&self, u: &Tensor) -> Result<Tensor> {
         let (n, k, t, _) = u.dims4()?;
-        let f = |p: &Tensor, a: &Tensor| self.pedestrian.forward(&Tensor::cat(&[&(p * 0.1)?, a], 2)?);
+        let f = |p: &Tensor, a: &Tensor| a + self.pedestrian.forward(&Tensor::cat(&[&(p * 0.1)?, a], 2)?)?;
         let mut p = Tensor::zeros((n, k, 2), u.dtype(), u.device())?;
         let mut out = Vec::with_capacity(t);
         for step in 0..t {
