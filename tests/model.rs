@@ -220,6 +220,19 @@ fn heun_matches_the_closed_form_and_the_bound_holds() {
     }
 }
 
+/// With its MLP silent (all weights zero) the pedestrians' ODE is p' = u: the control is the
+/// velocity, so a constant one walks a straight line at that speed.
+#[test]
+fn the_pedestrian_ode_reads_its_control_as_a_velocity() {
+    let kin = Kinematics::new(8, 0.4, VarBuilder::zeros(DType::F32, &Device::Cpu)).unwrap();
+    let u = Tensor::new(&[[[[1.2f32, -0.5]; 10]]], &Device::Cpu).unwrap();
+    let p: Vec<Vec<f32>> = kin.pedestrian(&u).unwrap().reshape((10, 2)).unwrap().to_vec2().unwrap();
+    for (k, row) in p.iter().enumerate() {
+        let t = 0.4 * (k + 1) as f32;
+        assert!((row[0] - 1.2 * t).abs() < 1e-5 && (row[1] + 0.5 * t).abs() < 1e-5, "step {k}: {row:?}");
+    }
+}
+
 #[test]
 fn context_masking_hides_polylines_repeatably() {
     use parkdiffusion::model::predictor::ModelPredictor;

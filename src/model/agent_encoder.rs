@@ -95,6 +95,25 @@ mod tests {
     use candle_nn::rnn::RNN;
 
     #[test]
+    fn the_derived_features_are_the_heading_without_its_jump_the_velocity_and_the_path_from_now() {
+        // One agent at 2 m/s heading just short of +π, then just past −π (the same way, west).
+        let mut steps = [[0f32; FEATURES]; 2];
+        steps[0][..4].copy_from_slice(&[1.0, 2.0, 3.13, 2.0]);
+        steps[1][..4].copy_from_slice(&[0.2, 2.0, -3.13, 2.0]);
+        let features = Tensor::new(&[[steps]], &Device::Cpu).unwrap();
+        let d: Vec<Vec<f32>> = derived(&features).unwrap().reshape((2, DERIVED)).unwrap().to_vec2().unwrap();
+        for (row, h) in d.iter().zip([3.13f32, -3.13]) {
+            let want = [h.cos(), h.sin(), 1.0, 0.0, 0.6 * h.cos(), 0.6 * h.sin()];
+            for (got, want) in row[..6].iter().zip(want) {
+                assert!((got - want).abs() < 1e-6, "{row:?}");
+            }
+        }
+        // The cosine barely moves across the jump; the path is seen from the current position.
+        assert!((d[0][0] - d[1][0]).abs() < 1e-6);
+        assert!((d[0][6] - 0.8 * 0.2).abs() < 1e-6 && d[0][7].abs() < 1e-6 && d[1][6] == 0.0 && d[1][7] == 0.0);
+    }
+
+    #[test]
     fn the_gru_reads_only_the_observed_steps() {
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
