@@ -161,13 +161,22 @@ fn scored(set: &SampleSet, p: &dyn Predictor) -> Result<PredictorReport> {
     Ok(predictor_report(&p.name(), &evaluate(set, p, SplitName::Test, None)?))
 }
 
-/// 1 and 2 steps, then every step up to the trained ones doubling, and the shipped ones.
+/// Every step count up to the trained ones, and the shipped ones.
 fn step_counts(trained: usize, shipped: usize) -> Vec<usize> {
-    let mut counts: Vec<usize> = std::iter::successors(Some(1), |s| Some(s * 2)).take_while(|&s| s < trained).collect();
-    counts.extend([trained, shipped]);
-    counts.sort_unstable();
-    counts.dedup();
+    let mut counts: Vec<usize> = (1..=trained).collect();
+    if shipped > trained {
+        counts.push(shipped);
+    }
     counts
+}
+
+/// The switched-on components as the training configuration names them.
+fn component_names(c: Components) -> String {
+    let on: Vec<&str> = [("map", c.map), ("types", c.types), ("kinematics", c.kinematics)]
+        .into_iter()
+        .filter_map(|(name, on)| on.then_some(name))
+        .collect();
+    if on.is_empty() { "none".into() } else { on.join(", ") }
 }
 
 fn all(r: &PredictorReport) -> Result<&Summary> {
@@ -282,13 +291,13 @@ pub fn report_markdown(r: &ModelReport) -> String {
     let d = &r.data;
     let mut out = format!(
         "# ParkDiffusion trained on the simulated Dragon Lake set\n\n\
-         Model `{}`: {} parameters ({:.2} MB of weights), components {:?}; seed {}, commit {}.\n\
+         Model `{}`: {} parameters ({:.2} MB of weights), components: {}; seed {}, commit {}.\n\
          Trained in {:.1} min ({}) on {} training samples from {} recordings; scored on {} test samples \
          from {} recordings (no training decision read them); data hash {}.\n\n",
         m.dir.display(),
         m.parameters,
         m.weights_bytes as f64 / 1e6,
-        m.components,
+        component_names(m.components),
         m.seed,
         m.git_commit,
         m.training_seconds / 60.0,
