@@ -131,6 +131,10 @@ async fn predicting_a_stored_scene() {
     let (_, two) =
         json_of(&state, "POST", "/api/v1/datasets/sim/scenes/2/predict", Some(r#"{"modes": 2, "hide_polylines": 50}"#)).await;
     check_modes(&two, 2);
+    // No denoising step at all leaves the initializer's proposal.
+    let (s, proposal) = json_of(&state, "POST", "/api/v1/datasets/sim/scenes/2/predict", Some(r#"{"steps": 0}"#)).await;
+    assert_eq!(s, StatusCode::OK, "{proposal}");
+    check_modes(&proposal, 3);
     let (_, ego) = json_of(&state, "POST", "/api/v1/datasets/sim/scenes/2/predict", Some(r#"{"frame": "ego"}"#)).await;
     assert_eq!(ego["frame_of_reference"], "ego");
 

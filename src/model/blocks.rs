@@ -8,7 +8,7 @@
 //! Training draws every weight from its hint with the run's seed (`train::init`).
 
 use candle_core::{D, DType, Module, Result, Tensor};
-use candle_nn::{Conv1d, Conv1dConfig, Embedding, Init, Linear, VarBuilder};
+use candle_nn::{Embedding, Init, Linear, VarBuilder};
 
 /// Uniform in ±1/√`fan_in` (the bound in f32, as the weights are).
 fn matrix(fan_in: usize) -> Init {
@@ -27,9 +27,33 @@ pub fn linear_no_bias(input: usize, output: usize, vb: VarBuilder) -> Result<Lin
     Ok(Linear::new(vb.get_with_hints((output, input), "weight", matrix(input))?, None))
 }
 
-pub fn conv1d(input: usize, output: usize, kernel: usize, cfg: Conv1dConfig, vb: VarBuilder) -> Result<Conv1d> {
-    let weight = vb.get_with_hints((output, input, kernel), "weight", matrix(input * kernel))?;
-    Ok(Conv1d::new(weight, Some(vb.get_with_hints(output, "bias", BIAS)?), cfg))
+/// A 1-D convolution over the steps of `x` [n, t, in] → [n, t, out] (odd kernel, zero padding,
+/// t steps kept), as one matmul over each step's window of neighbours. candle's `Conv1d` reads
+/// [n, in, t] and writes [n, out, t], and the GRU after it needs [n, t, out]: two transposes (each
+/// a copy) saved. The weights keep the usual layout and names: weight [out, in, kernel], bias.
+pub struct StepConv {
+    weight: Tensor,
+    bias: Tensor,
+}
+
+impl StepConv {
+    pub fn new(input: usize, output: usize, kernel: usize, vb: VarBuilder) -> Result<StepConv> {
+        Ok(StepConv {
+            weight: vb.get_with_hints((output, input, kernel), "weight", matrix(input * kernel))?,
+            bias: vb.get_with_hints(output, "bias", BIAS)?,
+        })
+    }
+
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let (n, t, input) = x.dims3()?;
+        let (output, _, kernel) = self.weight.dims3()?;
+        let pad = Tensor::zeros((n, kernel / 2, input), x.dtype(), x.device())?;
+        let padded = Tensor::cat(&[&pad, x, &pad], 1)?;
+        // Window tap j of step l is step l + j − kernel/2; the weight is laid out tap by tap to match.
+        let windows = Tensor::cat(&(0..kernel).map(|j| padded.narrow(1, j, t)).collect::<Result<Vec<_>>>()?, 2)?;
+        let weight = self.weight.transpose(1, 2)?.reshape((output, kernel * input))?;
+        apply(&Linear::new(weight, Some(self.bias.clone())), &windows)
+    }
 }
 
 /// tanh x = 2σ(2x) − 1: candle's tanh calls the C library's, a few times slower than its
@@ -71,7 +95,8 @@ impl Gru {
         if !tracked && x.device().is_cpu() && x.dtype() == DType::F32 {
             let bias = self.hidden.bias().map(|b| b.to_vec1::<f32>()).transpose()?.unwrap_or_else(|| vec![0.0; 3 * w]);
             let observed = observed.flatten_all()?.to_vec1::<f32>()?;
-            let weight = self.hidden.weight().t()?;
+            // Laid out once for the ten matmuls of the steps (faster than the transposed view).
+            let weight = self.hidden.weight().t()?.contiguous()?;
             for step in 0..t {
                 let gates = Gates { step, steps: t, width: w, bias: &bias, observed: &observed };
                 h = inputs.apply_op3_no_bwd(&h.matmul(&weight)?, &h, &gates)?;
@@ -88,6 +113,23 @@ impl Gru {
         }
         Ok(h)
     }
+}
+
+/// eˣ as a polynomial the compiler can vectorise (the C library's expf is one call per value,
+/// most of the fused gates' time): x = k·ln 2 + r with |r| ≤ ln 2 / 2, eˣ = 2ᵏ · p(r), p the
+/// degree-6 Taylor polynomial (relative error below 3e-7, a few f32 roundings).
+fn exp(x: f32) -> f32 {
+    // Adding 1.5·2²³ rounds to an integer in the low bits of the mantissa (no rounding
+    // instruction needed on baseline x86-64).
+    const SHIFTER: f32 = 12_582_912.0;
+    let x = x.clamp(-87.0, 88.0);
+    let shifted = x * std::f32::consts::LOG2_E + SHIFTER;
+    let k = shifted - SHIFTER;
+    // ln 2 in two parts (the first is 355/512, exact in few bits), so that k·ln 2 loses nothing.
+    let r = (x - k * 0.693_359_4) + k * 2.121_944_4e-4;
+    let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r / 720.0)))));
+    let two_k = (shifted.to_bits().wrapping_sub(SHIFTER.to_bits()).wrapping_add(127)) << 23;
+    f32::from_bits(two_k) * p
 }
 
 /// One GRU step's gates and state update in one pass over the rows, as [`Gru::last`] computes
@@ -121,22 +163,27 @@ impl candle_core::CustomOp3 for Gates<'_> {
                 l.contiguous_offsets().ok_or_else(|| candle_core::Error::Msg("gru-gates: strided input".into()))?;
             Ok(&s.as_slice::<f32>()?[start..end])
         }
+        /// The reset, update and candidate parts of a row's 3·w values.
+        fn thirds(s: &[f32], w: usize) -> [&[f32]; 3] {
+            [&s[..w], &s[w..2 * w], &s[2 * w..3 * w]]
+        }
         let (inputs, projected, state) =
             (slice(inputs, inputs_layout)?, slice(projected, projected_layout)?, slice(state, state_layout)?);
         let (w, t) = (self.width, self.steps);
         let n = state.len() / w;
-        let sigmoid = |x: f32| 1.0 / (1.0 + (-x).exp());
+        let sigmoid = |x: f32| 1.0 / (1.0 + exp(-x));
+        let [br, bz, bc] = thirds(self.bias, w);
         let mut next = vec![0f32; n * w];
-        for r in 0..n {
-            let i = &inputs[(r * t + self.step) * 3 * w..][..3 * w];
-            let g = &projected[r * 3 * w..][..3 * w];
+        for (r, out) in next.chunks_exact_mut(w).enumerate() {
+            let [ir, iz, ic] = thirds(&inputs[(r * t + self.step) * 3 * w..], w);
+            let [gr, gz, gc] = thirds(&projected[r * 3 * w..], w);
             let h = &state[r * w..][..w];
             let seen = self.observed[r * t + self.step];
             for k in 0..w {
-                let reset = sigmoid(i[k] + g[k] + self.bias[k]);
-                let update = sigmoid(i[w + k] + g[w + k] + self.bias[w + k]);
-                let candidate = 2.0 * sigmoid(2.0 * (i[2 * w + k] + reset * (g[2 * w + k] + self.bias[2 * w + k]))) - 1.0;
-                next[r * w + k] = h[k] + (1.0 - update) * seen * (candidate - h[k]);
+                let reset = sigmoid(ir[k] + gr[k] + br[k]);
+                let update = sigmoid(iz[k] + gz[k] + bz[k]);
+                let candidate = 2.0 * sigmoid(2.0 * (ic[k] + reset * (gc[k] + bc[k]))) - 1.0;
+                out[k] = h[k] + (1.0 - update) * seen * (candidate - h[k]);
             }
         }
         Ok((candle_core::CpuStorage::F32(next), candle_core::Shape::from((n, w))))
@@ -285,5 +332,29 @@ mod tests {
         assert!(gap < 1e-6, "{gap}");
         // An agent never seen keeps the zero state.
         assert_eq!(b.get(2).unwrap().abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap(), 0.0);
+    }
+
+    #[test]
+    fn the_step_convolution_is_the_usual_conv1d_on_steps_laid_out_as_rows() {
+        let varmap = VarMap::new();
+        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+        let conv = StepConv::new(4, 6, 3, vb).unwrap();
+        let x = Tensor::randn(0f32, 1.0, (2, 5, 4), &Device::Cpu).unwrap();
+        let cfg = candle_nn::Conv1dConfig { padding: 1, ..Default::default() };
+        let usual = candle_nn::Conv1d::new(conv.weight.clone(), Some(conv.bias.clone()), cfg);
+        let want = usual.forward(&x.transpose(1, 2).unwrap()).unwrap().transpose(1, 2).unwrap();
+        let gap = (conv.forward(&x).unwrap() - want).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+        assert!(gap < 1e-5, "{gap}");
+    }
+
+    #[test]
+    fn the_vectorisable_exponential_is_the_exponential() {
+        for i in 0..=20_000 {
+            let x = -87.0 + 175.0 * i as f32 / 20_000.0;
+            let (got, want) = (exp(x), (x as f64).exp());
+            assert!(((got as f64 - want) / want).abs() < 3e-7, "exp({x}) = {got}, not {want}");
+        }
+        assert_eq!(exp(-1000.0), exp(-87.0));
+        assert!(exp(1000.0).is_finite() && exp(0.0) == 1.0);
     }
 }

@@ -4,8 +4,11 @@
 //! (LED conditions on β_t itself). Widths are chosen for a CPU (LED: 512/256/128).
 
 use super::blocks::{apply, linear, linear_no_bias};
-use candle_core::{D, Module, Result, Tensor};
+use candle_core::{D, Result, Tensor};
 use candle_nn::{Linear, VarBuilder};
+
+/// The step's features beside C: β, sin β and cos β.
+const STEP_FEATURES: usize = 3;
 
 struct Squash {
     layer: Linear,
@@ -13,22 +16,46 @@ struct Squash {
     shift: Linear,
 }
 
+/// `layer`'s weight split by input columns into C's share and the step's: G·c = G_C·C + G_β·φ(β).
+fn split(layer: &Linear, context: usize) -> Result<(Linear, Linear)> {
+    let w = layer.weight();
+    Ok((Linear::new(w.narrow(1, 0, context)?, layer.bias().cloned()), Linear::new(w.narrow(1, context, STEP_FEATURES)?, None)))
+}
+
 impl Squash {
     fn new(input: usize, output: usize, context: usize, vb: VarBuilder) -> Result<Squash> {
+        let c = context + STEP_FEATURES;
         Ok(Squash {
             layer: linear(input, output, vb.pp("layer"))?,
-            gate: linear(context, output, vb.pp("gate"))?,
-            shift: linear_no_bias(context, output, vb.pp("shift"))?,
+            gate: linear(c, output, vb.pp("gate"))?,
+            shift: linear_no_bias(c, output, vb.pp("shift"))?,
         })
     }
 
-    /// `x` [n, K, input], `c` [n, context] → [n, K, output]. The gate and shift depend on the
-    /// agent and the step only, so they are computed once per agent and shared by its K modes.
-    fn forward(&self, x: &Tensor, c: &Tensor) -> Result<Tensor> {
-        let gate = candle_nn::ops::sigmoid(&self.gate.forward(c)?)?.unsqueeze(1)?;
-        let shift = self.shift.forward(c)?.unsqueeze(1)?;
-        apply(&self.layer, x)?.broadcast_mul(&gate)?.broadcast_add(&shift)
+    /// The gate σ(G·c) and the shift B·c [S, n, 1, out] for `context` [n, ctx] at the steps
+    /// whose features are `step` [S, n, 3]. They depend on the agent and the step only, so they
+    /// are shared by the agent's K modes.
+    fn condition(&self, context: &Tensor, step: &Tensor) -> Result<(Tensor, Tensor)> {
+        let (s, n, _) = step.dims3()?;
+        let part = |layer: &Linear| -> Result<Tensor> {
+            let (own, of_step) = split(layer, context.dim(1)?)?;
+            apply(&of_step, step)?.broadcast_add(&apply(&own, context)?)?.reshape((s, n, 1, ()))
+        };
+        Ok((candle_nn::ops::sigmoid(&part(&self.gate)?)?, part(&self.shift)?))
     }
+
+    /// `x` [n, K, input] with one step's gate and shift [n, 1, out] → [n, K, out].
+    fn forward(&self, x: &Tensor, gate: &Tensor, shift: &Tensor) -> Result<Tensor> {
+        apply(&self.layer, x)?.broadcast_mul(gate)?.broadcast_add(shift)
+    }
+}
+
+/// Every layer's gates and shifts for a run of steps, made by [`Denoiser::condition`]: C's share
+/// of G·c and B·c is the same at every step, so it is projected once per context rather than once
+/// per step.
+pub struct Conditioning {
+    /// Per layer: gate and shift [S, n, 1, out].
+    layers: Vec<(Tensor, Tensor)>,
 }
 
 pub struct Denoiser {
@@ -38,29 +65,69 @@ pub struct Denoiser {
 impl Denoiser {
     /// `values` = T_f · 2, `context` = the width of C, `depth` ≥ 2 layers.
     pub fn new(values: usize, hidden: usize, context: usize, depth: usize, vb: VarBuilder) -> Result<Denoiser> {
-        let c = context + 3;
         let depth = depth.max(2);
         let layers = (0..depth)
             .map(|i| {
                 let input = if i == 0 { values } else { hidden };
                 let output = if i + 1 == depth { values } else { hidden };
-                Squash::new(input, output, c, vb.pp(format!("squash{i}")))
+                Squash::new(input, output, context, vb.pp(format!("squash{i}")))
             })
             .collect::<Result<_>>()?;
         Ok(Denoiser { layers })
     }
 
-    /// Noise for `y` [n, K, values] at steps with betas `beta` [n], context `context` [n, ctx].
-    pub fn forward(&self, y: &Tensor, beta: &Tensor, context: &Tensor) -> Result<Tensor> {
-        let beta = beta.unsqueeze(1)?;
-        let c = Tensor::cat(&[context, &beta, &beta.sin()?, &beta.cos()?], D::Minus1)?;
+    /// The conditioning on `context` [n, ctx] of S steps with betas `betas` [S, n].
+    pub fn condition(&self, context: &Tensor, betas: &Tensor) -> Result<Conditioning> {
+        let beta = betas.unsqueeze(D::Minus1)?;
+        let step = Tensor::cat(&[&beta, &beta.sin()?, &beta.cos()?], D::Minus1)?;
+        Ok(Conditioning { layers: self.layers.iter().map(|l| l.condition(context, &step)).collect::<Result<_>>()? })
+    }
+
+    /// Noise for `y` [n, K, values] at step `s` (0-based) of those `conditioning` was made for.
+    pub fn forward(&self, y: &Tensor, conditioning: &Conditioning, s: usize) -> Result<Tensor> {
         let mut x = y.clone();
-        for (i, layer) in self.layers.iter().enumerate() {
-            x = layer.forward(&x, &c)?;
+        for (i, (layer, (gate, shift))) in self.layers.iter().zip(&conditioning.layers).enumerate() {
+            x = layer.forward(&x, &gate.get(s)?, &shift.get(s)?)?;
             if i + 1 < self.layers.len() {
                 x = x.relu()?;
             }
         }
         Ok(x)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::{DType, Device, Module};
+    use candle_nn::VarMap;
+
+    #[test]
+    fn the_conditioning_computed_once_gives_the_concat_squash_layers_of_every_step() {
+        let varmap = VarMap::new();
+        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+        let denoiser = Denoiser::new(6, 16, 8, 3, vb).unwrap();
+        let (n, k, cpu) = (5, 4, &Device::Cpu);
+        let context = Tensor::randn(0f32, 1.0, (n, 8), cpu).unwrap();
+        let y = Tensor::randn(0f32, 1.0, (n, k, 6), cpu).unwrap();
+        let betas = Tensor::new(&[[0.05f32, 0.01, 0.3, 0.001, 0.02], [0.0001, 0.04, 0.2, 0.5, 0.03]], cpu).unwrap();
+        let conditioning = denoiser.condition(&context, &betas).unwrap();
+        for s in 0..2 {
+            // LED's layer as written: c = [C, β, sin β, cos β], out = W·x ⊙ σ(G·c) + B·c.
+            let beta = betas.get(s).unwrap().unsqueeze(1).unwrap();
+            let c = Tensor::cat(&[&context, &beta, &beta.sin().unwrap(), &beta.cos().unwrap()], 1).unwrap();
+            let mut want = y.clone();
+            for (i, layer) in denoiser.layers.iter().enumerate() {
+                let gate = candle_nn::ops::sigmoid(&layer.gate.forward(&c).unwrap()).unwrap().unsqueeze(1).unwrap();
+                let shift = layer.shift.forward(&c).unwrap().unsqueeze(1).unwrap();
+                want = apply(&layer.layer, &want).unwrap().broadcast_mul(&gate).unwrap().broadcast_add(&shift).unwrap();
+                if i + 1 < denoiser.layers.len() {
+                    want = want.relu().unwrap();
+                }
+            }
+            let got = denoiser.forward(&y, &conditioning, s).unwrap();
+            let gap = (got - want).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+            assert!(gap < 1e-5, "step {s}: {gap}");
+        }
     }
 }

@@ -269,17 +269,23 @@ impl ParkDiffusion {
     }
 
     /// Leapfrog refinement: `y` (relative positions [b, a, K, T_f, 2]) stands in for the sample at
-    /// step `steps`, and the last `steps` reverse steps run (deterministically: no noise added).
+    /// step `steps`, and the last `steps` reverse steps run (deterministically: no noise added;
+    /// none at all for 0 steps, which leaves the initializer's proposal).
     pub fn refine(&self, y: &Tensor, context: &Tensor, steps: usize) -> Result<Tensor> {
         let (bs, a, k, t, _) = y.dims5()?;
         let n = bs * a;
-        let ctx = context.reshape((n, ()))?;
+        let order: Vec<usize> = (0..steps.min(self.schedule.len())).rev().collect();
+        if order.is_empty() {
+            return Ok(y.clone());
+        }
+        let betas: Vec<f32> = order.iter().flat_map(|&step| std::iter::repeat_n(self.schedule.betas[step] as f32, n)).collect();
+        let conditioning =
+            self.denoiser.condition(&context.reshape((n, ()))?, &Tensor::from_vec(betas, (order.len(), n), y.device())?)?;
         let mut x = (y.reshape((n, k, t * 2))? * Y_SCALE)?;
-        for step in (0..steps.min(self.schedule.len())).rev() {
+        for (s, &step) in order.iter().enumerate() {
             let (beta, alpha, alpha_bar) =
                 (self.schedule.betas[step], self.schedule.alphas[step], self.schedule.alpha_bars[step]);
-            let betas = Tensor::full(beta as f32, n, y.device())?;
-            let eps = self.denoiser.forward(&x, &betas, &ctx)?;
+            let eps = self.denoiser.forward(&x, &conditioning, s)?;
             x = ((x - (eps * (beta / (1.0 - alpha_bar).sqrt()))?)? / alpha.sqrt())?;
         }
         (x / Y_SCALE)?.reshape((bs, a, k, t, 2))
@@ -325,8 +331,9 @@ impl ParkDiffusion {
         let keep = pick(&|s| self.schedule.alpha_bars[s].sqrt())?;
         let spread = pick(&|s| (1.0 - self.schedule.alpha_bars[s]).sqrt())?;
         let noisy = (y0.broadcast_mul(&keep)? + noise.broadcast_mul(&spread)?)?;
-        let betas = pick(&|s| self.schedule.betas[s])?.squeeze(1)?;
-        let predicted = self.denoiser.forward(&noisy.unsqueeze(1)?, &betas, &context.reshape((n, ()))?)?.squeeze(1)?;
+        let betas = pick(&|s| self.schedule.betas[s])?.reshape((1, n))?;
+        let conditioning = self.denoiser.condition(&context.reshape((n, ()))?, &betas)?;
+        let predicted = self.denoiser.forward(&noisy.unsqueeze(1)?, &conditioning, 0)?.squeeze(1)?;
         let per_agent = (predicted - noise)?.sqr()?.mean(1)?;
         masked_mean(&per_agent, &Self::scored(b)?.flatten_all()?)
     }
