@@ -8,7 +8,7 @@
 //! Training draws every weight from its hint with the run's seed (`train::init`).
 
 use candle_core::{D, DType, Module, Result, Tensor};
-use candle_nn::{Embedding, Init, Linear, VarBuilder};
+use candle_nn::{Conv1d, Conv1dConfig, Embedding, Init, Linear, VarBuilder};
 
 /// Uniform in ±1/√`fan_in` (the bound in f32, as the weights are).
 fn matrix(fan_in: usize) -> Init {
@@ -27,33 +27,9 @@ pub fn linear_no_bias(input: usize, output: usize, vb: VarBuilder) -> Result<Lin
     Ok(Linear::new(vb.get_with_hints((output, input), "weight", matrix(input))?, None))
 }
 
-/// A 1-D convolution over the steps of `x` [n, t, in] → [n, t, out] (odd kernel, zero padding,
-/// t steps kept), as one matmul over each step's window of neighbours. candle's `Conv1d` reads
-/// [n, in, t] and writes [n, out, t], and the GRU after it needs [n, t, out]: two transposes (each
-/// a copy) saved. The weights keep the usual layout and names: weight [out, in, kernel], bias.
-pub struct StepConv {
-    weight: Tensor,
-    bias: Tensor,
-}
-
-impl StepConv {
-    pub fn new(input: usize, output: usize, kernel: usize, vb: VarBuilder) -> Result<StepConv> {
-        Ok(StepConv {
-            weight: vb.get_with_hints((output, input, kernel), "weight", matrix(input * kernel))?,
-            bias: vb.get_with_hints(output, "bias", BIAS)?,
-        })
-    }
-
-    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let (n, t, input) = x.dims3()?;
-        let (output, _, kernel) = self.weight.dims3()?;
-        let pad = Tensor::zeros((n, kernel / 2, input), x.dtype(), x.device())?;
-        let padded = Tensor::cat(&[&pad, x, &pad], 1)?;
-        // Window tap j of step l is step l + j − kernel/2; the weight is laid out tap by tap to match.
-        let windows = Tensor::cat(&(0..kernel).map(|j| padded.narrow(1, j, t)).collect::<Result<Vec<_>>>()?, 2)?;
-        let weight = self.weight.transpose(1, 2)?.reshape((output, kernel * input))?;
-        apply(&Linear::new(weight, Some(self.bias.clone())), &windows)
-    }
+pub fn conv1d(input: usize, output: usize, kernel: usize, cfg: Conv1dConfig, vb: VarBuilder) -> Result<Conv1d> {
+    let weight = vb.get_with_hints((output, input, kernel), "weight", matrix(input * kernel))?;
+    Ok(Conv1d::new(weight, Some(vb.get_with_hints(output, "bias", BIAS)?), cfg))
 }
 
 /// tanh x = 2σ(2x) − 1: candle's tanh calls the C library's, a few times slower than its
@@ -332,19 +308,6 @@ mod tests {
         assert!(gap < 1e-6, "{gap}");
         // An agent never seen keeps the zero state.
         assert_eq!(b.get(2).unwrap().abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap(), 0.0);
-    }
-
-    #[test]
-    fn the_step_convolution_is_the_usual_conv1d_on_steps_laid_out_as_rows() {
-        let varmap = VarMap::new();
-        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
-        let conv = StepConv::new(4, 6, 3, vb).unwrap();
-        let x = Tensor::randn(0f32, 1.0, (2, 5, 4), &Device::Cpu).unwrap();
-        let cfg = candle_nn::Conv1dConfig { padding: 1, ..Default::default() };
-        let usual = candle_nn::Conv1d::new(conv.weight.clone(), Some(conv.bias.clone()), cfg);
-        let want = usual.forward(&x.transpose(1, 2).unwrap()).unwrap().transpose(1, 2).unwrap();
-        let gap = (conv.forward(&x).unwrap() - want).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
-        assert!(gap < 1e-5, "{gap}");
     }
 
     #[test]

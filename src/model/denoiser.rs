@@ -16,12 +16,6 @@ struct Squash {
     shift: Linear,
 }
 
-/// `layer`'s weight split by input columns into C's share and the step's: G·c = G_C·C + G_β·φ(β).
-fn split(layer: &Linear, context: usize) -> Result<(Linear, Linear)> {
-    let w = layer.weight();
-    Ok((Linear::new(w.narrow(1, 0, context)?, layer.bias().cloned()), Linear::new(w.narrow(1, context, STEP_FEATURES)?, None)))
-}
-
 impl Squash {
     fn new(input: usize, output: usize, context: usize, vb: VarBuilder) -> Result<Squash> {
         let c = context + STEP_FEATURES;
@@ -38,8 +32,21 @@ impl Squash {
     fn condition(&self, context: &Tensor, step: &Tensor) -> Result<(Tensor, Tensor)> {
         let (s, n, _) = step.dims3()?;
         let part = |layer: &Linear| -> Result<Tensor> {
-            let (own, of_step) = split(layer, context.dim(1)?)?;
-            apply(&of_step, step)?.broadcast_add(&apply(&own, context)?)?.reshape((s, n, 1, ()))
+            let w = layer.weight();
+            let out = if w.track_op() {
+                // Training: one matmul over c = [C, φ(β)] for every step's rows.
+                let c = Tensor::cat(&[&context.unsqueeze(0)?.broadcast_as((s, n, context.dim(1)?))?, step], D::Minus1)?;
+                apply(layer, &c)?
+            } else {
+                // A loaded checkpoint: G·c = G_C·C + G_β·φ(β), C's share projected once for all
+                // the steps (the same function in another order of summation, so not in
+                // training, whose runs repeat bit for bit).
+                let ctx = context.dim(1)?;
+                let own = Linear::new(w.narrow(1, 0, ctx)?, layer.bias().cloned());
+                let of_step = Linear::new(w.narrow(1, ctx, STEP_FEATURES)?, None);
+                apply(&of_step, step)?.broadcast_add(&apply(&own, context)?)?
+            };
+            out.reshape((s, n, 1, ()))
         };
         Ok((candle_nn::ops::sigmoid(&part(&self.gate)?)?, part(&self.shift)?))
     }
@@ -50,9 +57,8 @@ impl Squash {
     }
 }
 
-/// Every layer's gates and shifts for a run of steps, made by [`Denoiser::condition`]: C's share
-/// of G·c and B·c is the same at every step, so it is projected once per context rather than once
-/// per step.
+/// Every layer's gates and shifts for a run of steps, made by [`Denoiser::condition`] before the
+/// steps run rather than at each step.
 pub struct Conditioning {
     /// Per layer: gate and shift [S, n, 1, out].
     layers: Vec<(Tensor, Tensor)>,
@@ -103,31 +109,36 @@ mod tests {
     use candle_nn::VarMap;
 
     #[test]
-    fn the_conditioning_computed_once_gives_the_concat_squash_layers_of_every_step() {
+    fn the_conditioning_made_before_the_steps_gives_the_concat_squash_layers_of_every_step() {
         let varmap = VarMap::new();
-        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
-        let denoiser = Denoiser::new(6, 16, 8, 3, vb).unwrap();
-        let (n, k, cpu) = (5, 4, &Device::Cpu);
+        let cpu = &Device::Cpu;
+        let trained = Denoiser::new(6, 16, 8, 3, VarBuilder::from_varmap(&varmap, DType::F32, cpu)).unwrap();
+        // The same weights as plain tensors, as a checkpoint loads them (the other path).
+        let plain = varmap.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.as_tensor().detach())).collect();
+        let served = Denoiser::new(6, 16, 8, 3, VarBuilder::from_tensors(plain, DType::F32, cpu)).unwrap();
+        let (n, k) = (5, 4);
         let context = Tensor::randn(0f32, 1.0, (n, 8), cpu).unwrap();
         let y = Tensor::randn(0f32, 1.0, (n, k, 6), cpu).unwrap();
         let betas = Tensor::new(&[[0.05f32, 0.01, 0.3, 0.001, 0.02], [0.0001, 0.04, 0.2, 0.5, 0.03]], cpu).unwrap();
-        let conditioning = denoiser.condition(&context, &betas).unwrap();
-        for s in 0..2 {
-            // LED's layer as written: c = [C, β, sin β, cos β], out = W·x ⊙ σ(G·c) + B·c.
-            let beta = betas.get(s).unwrap().unsqueeze(1).unwrap();
-            let c = Tensor::cat(&[&context, &beta, &beta.sin().unwrap(), &beta.cos().unwrap()], 1).unwrap();
-            let mut want = y.clone();
-            for (i, layer) in denoiser.layers.iter().enumerate() {
-                let gate = candle_nn::ops::sigmoid(&layer.gate.forward(&c).unwrap()).unwrap().unsqueeze(1).unwrap();
-                let shift = layer.shift.forward(&c).unwrap().unsqueeze(1).unwrap();
-                want = apply(&layer.layer, &want).unwrap().broadcast_mul(&gate).unwrap().broadcast_add(&shift).unwrap();
-                if i + 1 < denoiser.layers.len() {
-                    want = want.relu().unwrap();
+        for denoiser in [&trained, &served] {
+            let conditioning = denoiser.condition(&context, &betas).unwrap();
+            for s in 0..2 {
+                // LED's layer as written: c = [C, β, sin β, cos β], out = W·x ⊙ σ(G·c) + B·c.
+                let beta = betas.get(s).unwrap().unsqueeze(1).unwrap();
+                let c = Tensor::cat(&[&context, &beta, &beta.sin().unwrap(), &beta.cos().unwrap()], 1).unwrap();
+                let mut want = y.clone();
+                for (i, layer) in denoiser.layers.iter().enumerate() {
+                    let gate = candle_nn::ops::sigmoid(&layer.gate.forward(&c).unwrap()).unwrap().unsqueeze(1).unwrap();
+                    let shift = layer.shift.forward(&c).unwrap().unsqueeze(1).unwrap();
+                    want = apply(&layer.layer, &want).unwrap().broadcast_mul(&gate).unwrap().broadcast_add(&shift).unwrap();
+                    if i + 1 < denoiser.layers.len() {
+                        want = want.relu().unwrap();
+                    }
                 }
+                let got = denoiser.forward(&y, &conditioning, s).unwrap();
+                let gap = (got - want).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+                assert!(gap < 1e-5, "step {s}: {gap}");
             }
-            let got = denoiser.forward(&y, &conditioning, s).unwrap();
-            let gap = (got - want).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
-            assert!(gap < 1e-5, "step {s}: {gap}");
         }
     }
 }
