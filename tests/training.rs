@@ -133,8 +133,11 @@ fn the_model_report_holds_every_table() {
     std::fs::create_dir_all(&configs).unwrap();
     std::fs::write(configs.join("a.json"), serde_json::to_string(&vanilla).unwrap()).unwrap();
     std::fs::write(configs.join("b.json"), serde_json::to_string(&tiny_training()).unwrap()).unwrap();
-    assert_eq!(find_config(&configs, &tiny_training()), Some(configs.join("b.json")));
+    assert_eq!(find_config(&configs, &tiny_training()), Some((configs.join("b.json"), None)));
     assert_eq!(find_config(&configs, &TrainConfig::default()), None);
+    // A repeat with another seed names the file and the seed to pass beside it.
+    let reseeded = TrainConfig { seed: tiny_training().seed + 1, ..tiny_training() };
+    assert_eq!(find_config(&configs, &reseeded), Some((configs.join("b.json"), Some(reseeded.seed))));
     std::fs::remove_dir_all(base).unwrap();
 }
 

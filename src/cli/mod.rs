@@ -100,6 +100,10 @@ enum Command {
         /// A JSON file with training settings (see `TrainConfig`).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// The seed of every random draw, instead of the configuration's (to repeat one
+        /// configuration with other seeds).
+        #[arg(long)]
+        seed: Option<u64>,
         /// Continue the run in --out where it stopped, exactly as if it had not (weights, optimizer
         /// state, learning rate, random draws); the epoch counts may be raised to train longer.
         #[arg(long)]
@@ -243,7 +247,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bench { model, source, samples, pause_ms, json } => {
             bench::run(model, &source, samples, pause_ms, Output(json.as_deref()))
         }
-        Command::Train { source, samples, out, config, resume } => train::run(&source, samples, &out, config.as_deref(), resume),
+        Command::Train { source, samples, out, config, seed, resume } => {
+            train::run(&source, samples, &out, config.as_deref(), seed, resume)
+        }
         Command::Fold { data, config, out, json } => fold::run(&data, config.as_deref(), &out, Output(json.as_deref())),
         Command::Eval { predictor, model, hide_polylines, modes, steps, source, samples, split, protocol, json, dump } => {
             let scope = parkdiffusion::eval::Scope { split, limit: None, protocol };

@@ -15,8 +15,10 @@ fn trained(dir: &Path) -> Result<Trained> {
 /// The command that trains `t` again: with the matching file under `configs`, or with the
 /// settings recorded in its checkpoint.
 fn train_command(t: &Trained, configs: &Path, samples_arg: &str) -> String {
-    let config = find_config(configs, &t.checkpoint.training)
-        .map_or_else(|| format!("<the \"training\" object of {}/config.json>", t.dir.display()), |p| p.display().to_string());
+    let config = find_config(configs, &t.checkpoint.training).map_or_else(
+        || format!("<the \"training\" object of {}/config.json>", t.dir.display()),
+        |(path, seed)| format!("{}{}", path.display(), seed.map_or(String::new(), |s| format!(" --seed {s}"))),
+    );
     format!("RAYON_NUM_THREADS=1 cargo run --release -- train --config {config} --out {}{samples_arg}", t.dir.display())
 }
 

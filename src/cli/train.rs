@@ -7,8 +7,16 @@ use parkdiffusion::sample::SplitName;
 use parkdiffusion::train::{TrainConfig, train};
 use std::path::{Path, PathBuf};
 
-pub fn run(source: &Source, samples: Option<PathBuf>, out: &Path, config: Option<&Path>, resume: bool) -> Result<()> {
-    let cfg: TrainConfig = config.map(parkdiffusion::error::read_json).transpose()?.unwrap_or_default();
+pub fn run(
+    source: &Source,
+    samples: Option<PathBuf>,
+    out: &Path,
+    config: Option<&Path>,
+    seed: Option<u64>,
+    resume: bool,
+) -> Result<()> {
+    let mut cfg: TrainConfig = config.map(parkdiffusion::error::read_json).transpose()?.unwrap_or_default();
+    cfg.seed = seed.unwrap_or(cfg.seed);
     // The test split stays out of memory: no training step, early stop or epoch count reads it.
     let (set, hash) = samples_of(source, samples, SplitName::All)?;
     let set = set.without(SplitName::Test);

@@ -7,7 +7,7 @@
 use crate::baselines::{ConstantVelocity, Ekf};
 use crate::eval::metrics::Summary;
 use crate::eval::probability::{CalibrationSummary, temperature};
-use crate::eval::report::{PredictorReport, Report, markdown, predictor_report};
+use crate::eval::report::{PredictorReport, Report, predictor_report};
 use crate::eval::{Evaluation, Group, evaluate};
 use crate::model::predictor::ModelPredictor;
 use crate::model::{Architecture, Components, DenoiserContext, ParkDiffusion};
@@ -19,6 +19,10 @@ use crate::{Error, Result};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+mod markdown;
+
+pub use markdown::report_markdown;
 
 /// Percentages of polylines hidden for Table IV.
 pub const MASKING: [f64; 5] = [0.0, 25.0, 50.0, 75.0, 100.0];
@@ -55,7 +59,7 @@ pub struct DataSizes {
     pub test_samples: usize,
 }
 
-/// The model's all-agent figure over the EKF's; the targets are ≤ 0.4, 0.35 and 0.3.
+/// The model's figures over the EKF's, for one group of agents.
 #[derive(Serialize)]
 pub struct Ratios {
     pub min_ade: f64,
@@ -262,129 +266,20 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
     })
 }
 
-fn summary_cells(groups: &BTreeMap<Group, Summary>) -> String {
-    [Group::Vehicle, Group::Pedestrian, Group::All]
-        .iter()
-        .map(|g| match groups.get(g) {
-            Some(s) => format!(" {:.3} | {:.3} | {:.1} |", s.min_ade, s.min_fde, s.miss_rate),
-            None => " – | – | – |".into(),
-        })
-        .collect()
-}
-
-const ROW_HEADER: &str = "| vehicle minADE | vehicle minFDE | vehicle MR [%] | pedestrian minADE | pedestrian minFDE \
-| pedestrian MR [%] | all minADE | all minFDE | all MR [%] |";
-
-fn budget(t: &TrainConfig, train_samples: usize) -> String {
-    let per_epoch = t.samples_per_epoch.map_or(train_samples, |n| n.min(train_samples));
-    format!("{} + {} epochs of {per_epoch} samples", t.denoiser_epochs, t.initializer_epochs)
-}
-
-fn target(group: Group, name: &str, value: f64, limit: f64) -> String {
-    let verdict = if value <= limit { "met" } else { "missed" };
-    format!("| {} | {name} | {value:.3} | ≤ {limit} | {verdict} |\n", group.name())
-}
-
-/// The report for people.
-pub fn report_markdown(r: &ModelReport) -> String {
-    let m = &r.model;
-    let d = &r.data;
-    let mut out = format!(
-        "# ParkDiffusion trained on the simulated Dragon Lake set\n\n\
-         Model `{}`: {} parameters ({:.2} MB of weights), components: {}; seed {}, commit {}.\n\
-         Trained in {:.1} min ({}) on {} training samples from {} recordings; scored on {} test samples \
-         from {} recordings (no training decision read them); data hash {}.\n\n",
-        m.dir.display(),
-        m.parameters,
-        m.weights_bytes as f64 / 1e6,
-        component_names(m.components),
-        m.seed,
-        m.git_commit,
-        m.training_seconds / 60.0,
-        budget(&m.training, d.train_samples),
-        d.train_samples,
-        d.train_recordings,
-        d.test_samples,
-        d.test_recordings,
-        d.content_hash
-    );
-    out += "## Table I and Table V: against the baselines\n\n";
-    out += &markdown(&r.table_1);
-    out +=
-        "\n## Targets (ratio to the EKF on the test split)\n\n| agents | figure | ratio | target | |\n|---|---|---:|---:|---|\n";
-    for (g, ratios) in &r.ratios_to_ekf {
-        out += &target(*g, "minADE", ratios.min_ade, 0.25);
-        out += &target(*g, "minFDE", ratios.min_fde, 0.25);
-        out += &target(*g, "MR", ratios.miss_rate, 0.1);
-    }
-    if !r.ablations.is_empty() {
-        out += &format!(
-            "\n## Table III: ablations\n\n| model | budget | minutes {ROW_HEADER}\n|---|---|---:|{}\n",
-            "---:|".repeat(9)
-        );
-        for a in &r.ablations {
-            out += &format!(
-                "| {} | {} | {:.1} |{}\n",
-                a.row.name,
-                budget(&a.model.training, d.train_samples),
-                a.model.training_seconds / 60.0,
-                summary_cells(&a.row.groups)
-            );
-        }
-        let fde: Vec<f64> = r.ablations.iter().filter_map(|a| a.row.groups.get(&Group::All)).map(|s| s.min_fde).collect();
-        let holds = fde.windows(2).all(|w| w[1] <= w[0]);
-        let steps: Vec<String> = fde.iter().map(|f| format!("{f:.3}")).collect();
-        out += &format!(
-            "\nAll-agent minFDE along the rows: {}; each step {}.\n",
-            steps.join(" → "),
-            if holds { "holds or improves" } else { "does not always hold or improve (see the rows)" }
-        );
-    }
-    out += &format!("\n## Table IV: context masking\n\n| polylines hidden [%] {ROW_HEADER}\n|---:|{}\n", "---:|".repeat(9));
-    for row in &r.masking {
-        out += &format!("| {} |{}\n", row.name, summary_cells(&row.groups));
-    }
-    out += "\nPolylines are hidden per sample by a hash of the sample and the polyline, the same on every run.\n";
-    out += &format!(
-        "\n## Denoising steps (validation split)\n\nThe table that chose the {} inference steps of every figure above \
-         (trained with {}); it reads the validation split, never test.\n\n| steps {ROW_HEADER}\n|---:|{}\n",
-        r.model.inference_steps,
-        r.model.training.model.leapfrog_steps,
-        "---:|".repeat(9)
-    );
-    for row in &r.steps_on_val {
-        out += &format!("| {} |{}\n", row.name, summary_cells(&row.groups));
-    }
-    if !r.temperature.is_empty() {
-        out += "\n## Mode probabilities tempered on the validation split\n\n\
-                One temperature per group (p_k ∝ p_k^(1/T), chosen on a grid from 1/4 to 4 by the likelihood of \
-                the best mode on the validation split), scored on the test split.\n\n\
-                | agents | T | ECE as given | ECE tempered | brier-minFDE as given | brier-minFDE tempered |\n\
-                |---|---:|---:|---:|---:|---:|\n";
-        for t in &r.temperature {
-            out += &format!(
-                "| {} | {:.2} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
-                t.group.name(),
-                t.temperature,
-                t.before.ece,
-                t.after.ece,
-                t.before.brier_min_fde,
-                t.after.brier_min_fde
-            );
-        }
-    }
-    out += "\n## Reproduce\n\n```sh\n";
-    for command in &r.reproduce {
-        out += &format!("{command}\n");
-    }
-    out += "```\n";
-    out
-}
-
 /// The training configuration file under `configs` that matches `training`, for the reproducing
-/// command; none when the checkpoint was trained with settings no file there holds.
-pub fn find_config(configs: &Path, training: &TrainConfig) -> Option<PathBuf> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(configs).ok()?.filter_map(|e| Some(e.ok()?.path())).collect();
-    files.sort();
-    files.into_iter().find(|f| crate::error::read_json::<TrainConfig>(f).is_ok_and(|c| &c == training))
+/// command, with the seed to pass beside it when only the seed differs (a repeat of one
+/// configuration, trained with `--seed`); none when no file there holds its settings.
+pub fn find_config(configs: &Path, training: &TrainConfig) -> Option<(PathBuf, Option<u64>)> {
+    let mut files: Vec<(PathBuf, TrainConfig)> = std::fs::read_dir(configs)
+        .ok()?
+        .filter_map(|e| {
+            let path = e.ok()?.path();
+            let config = crate::error::read_json::<TrainConfig>(&path).ok()?;
+            Some((path, config))
+        })
+        .collect();
+    files.sort_by(|a, b| a.0.cmp(&b.0));
+    let unseeded = |c: &TrainConfig| TrainConfig { seed: 0, ..c.clone() };
+    let exact = files.iter().find(|(_, c)| c == training).map(|(p, _)| (p.clone(), None));
+    exact.or_else(|| files.into_iter().find(|(_, c)| unseeded(c) == unseeded(training)).map(|(p, _)| (p, Some(training.seed))))
 }

@@ -1,0 +1,172 @@
+//! The report for people: the tables of a [`ModelReport`] as Markdown, in the paper's order.
+
+use super::{ModelReport, Row, component_names};
+use crate::eval::Group;
+use crate::eval::metrics::Summary;
+use crate::eval::report::markdown;
+use crate::train::TrainConfig;
+use std::collections::BTreeMap;
+
+fn summary_cells(groups: &BTreeMap<Group, Summary>) -> String {
+    [Group::Vehicle, Group::Pedestrian, Group::All]
+        .iter()
+        .map(|g| match groups.get(g) {
+            Some(s) => format!(" {:.3} | {:.3} | {:.1} |", s.min_ade, s.min_fde, s.miss_rate),
+            None => " – | – | – |".into(),
+        })
+        .collect()
+}
+
+const ROW_HEADER: &str = "| vehicle minADE | vehicle minFDE | vehicle MR [%] | pedestrian minADE | pedestrian minFDE \
+| pedestrian MR [%] | all minADE | all minFDE | all MR [%] |";
+
+fn budget(t: &TrainConfig, train_samples: usize) -> String {
+    let per_epoch = t.samples_per_epoch.map_or(train_samples, |n| n.min(train_samples));
+    format!("{} + {} epochs of {per_epoch} samples", t.denoiser_epochs, t.initializer_epochs)
+}
+
+fn target(group: Group, name: &str, value: f64, limit: f64) -> String {
+    let verdict = if value <= limit { "met" } else { "missed" };
+    format!("| {} | {name} | {value:.3} | ≤ {limit} | {verdict} |\n", group.name())
+}
+
+/// Table III's verdict: the all-agent minFDE from row to row, and whether each step holds or
+/// improves it. Rows repeated with other seeds are one step, at the mean of its seeds.
+fn along_the_rows<'r>(rows: impl IntoIterator<Item = &'r Row>) -> String {
+    let mut steps: Vec<(&str, Vec<f64>)> = Vec::new();
+    for row in rows {
+        let Some(all) = row.groups.get(&Group::All) else { continue };
+        match steps.iter_mut().find(|(name, _)| *name == row.name) {
+            Some((_, fdes)) => fdes.push(all.min_fde),
+            None => steps.push((&row.name, vec![all.min_fde])),
+        }
+    }
+    let mean = |f: &[f64]| f.iter().sum::<f64>() / f.len() as f64;
+    let means: Vec<f64> = steps.iter().map(|(_, f)| mean(f)).collect();
+    let holds = means.windows(2).all(|w| w[1] <= w[0]);
+    let verdict = if holds { "holds or improves" } else { "does not always hold or improve (see the rows)" };
+    let shown: Vec<String> = steps
+        .iter()
+        .map(|(_, f)| match f.as_slice() {
+            [one] => format!("{one:.3}"),
+            many => {
+                let each: Vec<String> = many.iter().map(|v| format!("{v:.3}")).collect();
+                format!("{:.3} ({})", mean(many), each.join(" / "))
+            }
+        })
+        .collect();
+    let seeds = if steps.iter().any(|(_, f)| f.len() > 1) { " (the mean over seeds, each seed's in brackets)" } else { "" };
+    format!("\nAll-agent minFDE along the rows{seeds}: {}; each step {verdict}.\n", shown.join(" → "))
+}
+
+/// The report for people.
+pub fn report_markdown(r: &ModelReport) -> String {
+    let m = &r.model;
+    let d = &r.data;
+    let mut out = format!(
+        "# ParkDiffusion trained on the simulated Dragon Lake set\n\n\
+         Model `{}`: {} parameters ({:.2} MB of weights), components: {}; seed {}, commit {}.\n\
+         Trained in {:.1} min ({}) on {} training samples from {} recordings; scored on {} test samples \
+         from {} recordings (no training decision read them); data hash {}.\n\n",
+        m.dir.display(),
+        m.parameters,
+        m.weights_bytes as f64 / 1e6,
+        component_names(m.components),
+        m.seed,
+        m.git_commit,
+        m.training_seconds / 60.0,
+        budget(&m.training, d.train_samples),
+        d.train_samples,
+        d.train_recordings,
+        d.test_samples,
+        d.test_recordings,
+        d.content_hash
+    );
+    out += "## Table I and Table V: against the baselines\n\n";
+    out += &markdown(&r.table_1);
+    out +=
+        "\n## Targets (ratio to the EKF on the test split)\n\n| agents | figure | ratio | target | |\n|---|---|---:|---:|---|\n";
+    for (g, ratios) in &r.ratios_to_ekf {
+        out += &target(*g, "minADE", ratios.min_ade, 0.25);
+        out += &target(*g, "minFDE", ratios.min_fde, 0.25);
+        out += &target(*g, "MR", ratios.miss_rate, 0.1);
+    }
+    if !r.ablations.is_empty() {
+        out += &format!(
+            "\n## Table III: ablations\n\n| model | seed | budget | minutes {ROW_HEADER}\n|---|---:|---|---:|{}\n",
+            "---:|".repeat(9)
+        );
+        for a in &r.ablations {
+            out += &format!(
+                "| {} | {} | {} | {:.1} |{}\n",
+                a.row.name,
+                a.model.seed,
+                budget(&a.model.training, d.train_samples),
+                a.model.training_seconds / 60.0,
+                summary_cells(&a.row.groups)
+            );
+        }
+        out += &along_the_rows(r.ablations.iter().map(|a| &a.row));
+    }
+    out += &format!("\n## Table IV: context masking\n\n| polylines hidden [%] {ROW_HEADER}\n|---:|{}\n", "---:|".repeat(9));
+    for row in &r.masking {
+        out += &format!("| {} |{}\n", row.name, summary_cells(&row.groups));
+    }
+    out += "\nPolylines are hidden per sample by a hash of the sample and the polyline, the same on every run.\n";
+    out += &format!(
+        "\n## Denoising steps (validation split)\n\nThe table that chose the {} inference steps of every figure above \
+         (trained with {}); it reads the validation split, never test.\n\n| steps {ROW_HEADER}\n|---:|{}\n",
+        r.model.inference_steps,
+        r.model.training.model.leapfrog_steps,
+        "---:|".repeat(9)
+    );
+    for row in &r.steps_on_val {
+        out += &format!("| {} |{}\n", row.name, summary_cells(&row.groups));
+    }
+    if !r.temperature.is_empty() {
+        out += "\n## Mode probabilities tempered on the validation split\n\n\
+                One temperature per group (p_k ∝ p_k^(1/T), chosen on a grid from 1/4 to 4 by the likelihood of \
+                the best mode on the validation split), scored on the test split.\n\n\
+                | agents | T | ECE as given | ECE tempered | brier-minFDE as given | brier-minFDE tempered |\n\
+                |---|---:|---:|---:|---:|---:|\n";
+        for t in &r.temperature {
+            out += &format!(
+                "| {} | {:.2} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
+                t.group.name(),
+                t.temperature,
+                t.before.ece,
+                t.after.ece,
+                t.before.brier_min_fde,
+                t.after.brier_min_fde
+            );
+        }
+    }
+    out += "\n## Reproduce\n\n```sh\n";
+    for command in &r.reproduce {
+        out += &format!("{command}\n");
+    }
+    out += "```\n";
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(name: &str, min_fde: f64) -> Row {
+        let all = Summary { agents: 1, min_ade: 0.0, min_ade_independent: 0.0, min_fde, miss_rate: 0.0 };
+        Row { name: name.into(), groups: BTreeMap::from([(Group::All, all)]) }
+    }
+
+    #[test]
+    fn a_step_of_table_three_is_judged_at_the_mean_of_its_seeds() {
+        let one_seed = [row("a", 0.70), row("b", 0.65)];
+        assert_eq!(along_the_rows(&one_seed), "\nAll-agent minFDE along the rows: 0.700 → 0.650; each step holds or improves.\n");
+        // b is worse than a with the first seed and better on average.
+        let two_seeds = [row("a", 0.70), row("b", 0.72), row("a", 0.70), row("b", 0.60)];
+        let text = along_the_rows(&two_seeds);
+        assert!(text.contains("0.700 (0.700 / 0.700) → 0.660 (0.720 / 0.600); each step holds or improves"), "{text}");
+        let worse = [row("a", 0.60), row("b", 0.62), row("a", 0.64), row("b", 0.63)];
+        assert!(along_the_rows(&worse).contains("does not always hold"));
+    }
+}
