@@ -36,12 +36,14 @@ export async function showMetrics(modelName) {
   const split = r.table_1.data.split;
   const preds = r.table_1.predictors.map((p) => [p.predictor, p.groups]);
   let html = table(`Table I: against the baselines (${split} split)`, preds);
-  if (r.ablations.length) html += table("Table III: ablations", r.ablations.map((a) => [a.row.name, a.row.groups]));
+  // Table III's rows may repeat a model with other seeds: the seed tells them apart.
+  const ablations = r.ablations.map((a) => [`${a.row.name}, seed ${a.model.seed}`, a.row.groups]);
+  if (ablations.length) html += table("Table III: ablations", ablations);
   html += table("Table IV: polylines hidden [%]", r.masking.map((m) => [m.name, m.groups]));
   const ours = r.table_1.predictors[r.table_1.predictors.length - 1];
   html += table(`Table V: agents per scene (${ours.predictor})`, ours.buckets.map((b) => [`${b.agents} (${b.share.toFixed(1)} %)`, b.groups]));
   if (r.steps_on_val) html += table("Denoising steps (validation split)", r.steps_on_val.map((s) => [`${s.name} steps`, s.groups]));
   $("metrics-tables").innerHTML = html;
   document.body.dataset.metricsTables = String($("metrics-tables").querySelectorAll("table").length);
-  chart(preds.concat(r.ablations.map((a) => [a.row.name, a.row.groups])).filter(([, g]) => g.all).map(([n, g]) => [n, g.all.min_fde]), split);
+  chart(preds.concat(ablations).filter(([, g]) => g.all).map(([n, g]) => [n, g.all.min_fde]), split);
 }
