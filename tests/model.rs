@@ -114,6 +114,30 @@ fn no_polylines_at_all_is_fine() {
     assert!(values.iter().all(|v| v.is_finite()));
 }
 
+/// The agent frame changes coordinates only: with every weight zero (vehicles drive on at their
+/// current velocity, pedestrians stand) both frames predict the same trajectories, and the
+/// stage-2 loss, made of distances to the ground truth, is the same in both.
+#[test]
+fn the_agent_frame_changes_coordinates_only() {
+    let set = samples_of(9);
+    let b = batch(&set, &[0, 1, 2], 64, 48);
+    let run = |agent_frame: bool| {
+        let mut cfg = tiny(&set);
+        cfg.architecture.agent_frame = agent_frame;
+        let m = ParkDiffusion::new(cfg, VarBuilder::zeros(DType::F32, &Device::Cpu)).unwrap();
+        let loss = m.proposal_loss(&b, &LossWeights::default()).unwrap().to_scalar::<f32>().unwrap();
+        (m.predict(&b, None).unwrap().trajectories, loss)
+    };
+    let ((ego, ego_loss), (own, own_loss)) = (run(false), run(true));
+    let largest = |t: &Tensor| t.abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+    let last = ego.narrow(3, 9, 1).unwrap();
+    let moved = largest(&(&last - ego.narrow(3, 0, 1).unwrap()).unwrap());
+    assert!(moved > 1.0, "some agent should move, not just {moved} m");
+    let diff = largest(&(&ego - &own).unwrap());
+    assert!(diff < 1e-3, "the frames' predictions differ by {diff} m");
+    assert!((ego_loss - own_loss).abs() < 1e-4 * ego_loss, "stage-2 loss {ego_loss} in the ego frame, {own_loss} in the agents'");
+}
+
 #[test]
 fn every_weight_receives_a_gradient() {
     let set = samples_of(9);

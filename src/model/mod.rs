@@ -1,15 +1,17 @@
 //! ParkDiffusion (paper Sec. III), one module per part of the paper: [`agent_encoder`],
 //! [`map_encoder`] (dual, soft and hard), [`type_embedding`], [`initializer`] (leapfrog), the
-//! [`kinematics`] layers and the [`denoiser`] with its [`schedule`]. One struct serves training
-//! (built from a `VarMap`) and inference (from safetensors); the names given to `vb.pp` are the
-//! checkpoint keys. Knows nothing of files or HTTP.
+//! [`kinematics`] layers and the [`denoiser`] with its [`schedule`]; the two stages' losses are
+//! in `loss`. One struct serves training (built from a `VarMap`) and inference (from
+//! safetensors); the names given to `vb.pp` are the checkpoint keys. Knows nothing of files or
+//! HTTP.
 //!
 //! Context C = type-modulated, map-fused agent features ([`context`]). LED gives the denoiser a
 //! context encoder of its own, trained with it in stage 1 and frozen with it in stage 2
 //! ([`DenoiserContext::Own`]); [`DenoiserContext::Shared`] computes one context per scene for both
 //! (cheaper on a CPU, where the context dominates the cost, but stage 2 then changes what the
-//! frozen denoiser sees). Trajectories are positions relative to each agent's current position in
-//! the ego frame, scaled by [`Y_SCALE`] inside the diffusion.
+//! frozen denoiser sees). Trajectories are positions relative to each agent's current position,
+//! in the ego's axes or (with `agent_frame`) the agent's own, turned back into the ego frame at
+//! the end; scaled by [`Y_SCALE`] inside the diffusion.
 
 pub mod agent_encoder;
 pub mod batch;
@@ -18,6 +20,7 @@ pub mod context;
 pub mod denoiser;
 pub mod initializer;
 pub mod kinematics;
+mod loss;
 pub mod map_encoder;
 pub mod predictor;
 pub mod schedule;
@@ -26,7 +29,7 @@ pub mod type_embedding;
 use crate::sample::SampleConfig;
 use crate::scene::{AgentType, Class};
 use batch::Batch;
-use candle_core::{D, DType, Result, Tensor};
+use candle_core::{D, Result, Tensor};
 use candle_nn::VarBuilder;
 use context::ContextEncoder;
 use denoiser::Denoiser;
@@ -63,6 +66,9 @@ pub enum DenoiserContext {
 pub struct Architecture {
     pub components: Components,
     pub denoiser_context: DenoiserContext,
+    /// Trajectories inside the model in each agent's own frame (origin at its current position,
+    /// x along its heading) rather than in the ego's (origin at the agent, axes the ego's).
+    pub agent_frame: bool,
     /// Model width.
     pub dim: usize,
     pub heads: usize,
@@ -91,6 +97,7 @@ impl Default for Architecture {
         Architecture {
             components: Components { map: true, types: true, kinematics: true },
             denoiser_context: DenoiserContext::Own,
+            agent_frame: false,
             dim: 64,
             heads: 4,
             encoder_layers: 2,
@@ -224,12 +231,35 @@ impl ParkDiffusion {
         }
     }
 
-    /// The current position [b, a, 2] and velocity vector [b, a, 2] of every agent.
+    /// The current position [b, a, 2] (ego frame) and velocity vector [b, a, 2] (in the model's
+    /// frame) of every agent.
     fn now(&self, b: &Batch) -> Result<(Tensor, Tensor)> {
         let last = b.features.narrow(2, self.config.sample.history - 1, 1)?.squeeze(2)?;
         let (h, v) = (last.narrow(2, 2, 1)?, last.narrow(2, 3, 1)?);
-        let velocity = Tensor::cat(&[&(h.cos()? * &v)?, &(h.sin()? * &v)?], 2)?;
+        let velocity = if self.config.architecture.agent_frame {
+            Tensor::cat(&[&v, &v.zeros_like()?], 2)?
+        } else {
+            Tensor::cat(&[&(h.cos()? * &v)?, &(h.sin()? * &v)?], 2)?
+        };
         Ok((last.narrow(2, 0, 2)?, velocity))
+    }
+
+    /// Relative trajectories `y` [b, a, .., 2] turned from the model's frame to the ego's
+    /// (`back` false: from the ego's to the model's); the identity in the ego frame.
+    fn turn(&self, b: &Batch, y: &Tensor, back: bool) -> Result<Tensor> {
+        if !self.config.architecture.agent_frame {
+            return Ok(y.clone());
+        }
+        let h = b.features.narrow(2, self.config.sample.history - 1, 1)?.squeeze(2)?.narrow(2, 2, 1)?;
+        let mut shape = h.dims().to_vec();
+        shape.splice(2..2, std::iter::repeat_n(1, y.rank() - 3));
+        let (c, s) = (h.cos()?.reshape(shape.as_slice())?, h.sin()?.reshape(shape.as_slice())?);
+        let s = if back { s } else { s.neg()? };
+        let last = y.rank() - 1;
+        let (x, z) = (y.narrow(last, 0, 1)?, y.narrow(last, 1, 1)?);
+        let turned_x = (x.broadcast_mul(&c)? - z.broadcast_mul(&s)?)?;
+        let turned_z = (x.broadcast_mul(&s)? + z.broadcast_mul(&c)?)?;
+        Tensor::cat(&[&turned_x, &turned_z], last)
     }
 
     /// The rows of the flattened [b·a] agents that move as pedestrians (a first-order ODE); the
@@ -298,77 +328,11 @@ impl ParkDiffusion {
         let proposal = self.propose(b, &context)?;
         let refined =
             self.refine(&proposal.candidates, &denoiser_context, steps.unwrap_or(self.config.architecture.inference_steps))?;
-        let refined = self.bounded(b, refined)?;
+        let refined = self.turn(b, &self.bounded(b, refined)?, true)?;
         let (position, _) = self.now(b)?;
         let trajectories = refined.broadcast_add(&position.unsqueeze(2)?.unsqueeze(2)?)?;
         Ok(Output { trajectories, probabilities: candle_nn::ops::softmax(&proposal.logits, D::Minus1)? })
     }
-
-    /// Agents scored in training: real, with a wholly known future [b, a] (1 or 0).
-    fn scored(b: &Batch) -> Result<Tensor> {
-        let t = b.target_mask.dim(2)? as f64;
-        let full = b.target_mask.sum(2)?.ge(t - 0.5)?.to_dtype(DType::F32)?;
-        full.mul(&b.agent_mask)
-    }
-
-    /// The ground truth relative to each agent's current position [b, a, T_f, 2].
-    fn truth(&self, b: &Batch) -> Result<Tensor> {
-        let (position, _) = self.now(b)?;
-        b.target.broadcast_sub(&position.unsqueeze(2)?)
-    }
-
-    /// Stage 1: the denoiser's noise-prediction error on noised ground truth at random steps
-    /// (mean squared error over the scored agents). `t` and `noise` come from the caller's seeded
-    /// generator: `t` [b·a] step indices, `noise` [b·a, T_f·2].
-    pub fn denoising_loss(&self, b: &Batch, t: &[usize], noise: &Tensor) -> Result<Tensor> {
-        let context = self.denoiser_context(b)?;
-        let (bs, a, tf, _) = b.target.dims4()?;
-        let n = bs * a;
-        let y0 = (self.truth(b)?.reshape((n, tf * 2))? * Y_SCALE)?;
-        let pick = |f: &dyn Fn(usize) -> f64| -> Result<Tensor> {
-            Tensor::from_vec(t.iter().map(|&s| f(s) as f32).collect::<Vec<f32>>(), (n, 1), y0.device())
-        };
-        let keep = pick(&|s| self.schedule.alpha_bars[s].sqrt())?;
-        let spread = pick(&|s| (1.0 - self.schedule.alpha_bars[s]).sqrt())?;
-        let noisy = (y0.broadcast_mul(&keep)? + noise.broadcast_mul(&spread)?)?;
-        let betas = pick(&|s| self.schedule.betas[s])?.reshape((1, n))?;
-        let conditioning = self.denoiser.condition(&context.reshape((n, ()))?, &betas)?;
-        let predicted = self.denoiser.forward(&noisy.unsqueeze(1)?, &conditioning, 0)?.squeeze(1)?;
-        let per_agent = (predicted - noise)?.sqr()?.mean(1)?;
-        masked_mean(&per_agent, &Self::scored(b)?.flatten_all()?)
-    }
-
-    /// Stage 2 (denoiser frozen by the caller), LED's loss plus the paper's cross-entropy:
-    /// `distance` × the smallest over K of the step-weighted mean distance to the ground truth
-    /// (weights from 2.0 at the first step down to 0.1 at the last), `variance` × the uncertainty
-    /// term exp(−logvar)·d̄ + logvar (d̄ the mean distance over modes and steps), and
-    /// `probability` × the cross-entropy of the mode probabilities against the best mode.
-    pub fn proposal_loss(&self, b: &Batch, weights: &LossWeights) -> Result<Tensor> {
-        let (context, denoiser_context) = self.contexts(b)?;
-        let proposal = self.propose(b, &context)?;
-        let refined = self.refine(&proposal.candidates, &denoiser_context, self.config.architecture.leapfrog_steps)?;
-        let (bs, a, k, t, _) = refined.dims5()?;
-        let truth = self.truth(b)?.unsqueeze(2)?;
-        let distance = (refined.broadcast_sub(&truth)?.sqr()?.sum(D::Minus1)? + 1e-9)?.sqrt()?;
-        let w: Vec<f32> = (0..t).map(|i| (2.0 - 1.9 * i as f64 / (t - 1).max(1) as f64) as f32).collect();
-        let steps = Tensor::from_vec(w, t, refined.device())?;
-        let per_mode = distance.broadcast_mul(&steps)?.mean(D::Minus1)?;
-        let best = per_mode.min(D::Minus1)?;
-        let target = per_mode.argmin(D::Minus1)?;
-        let log_probs = candle_nn::ops::log_softmax(&proposal.logits, D::Minus1)?;
-        let picked = log_probs.reshape((bs * a, k))?.gather(&target.reshape((bs * a, 1))?, 1)?.reshape((bs, a))?;
-        let spread = distance.mean(D::Minus1)?.mean(D::Minus1)?;
-        let logvar = &proposal.log_variance;
-        let uncertainty = (logvar.neg()?.exp()?.mul(&spread)? + logvar)?;
-        let scored = Self::scored(b)?.flatten_all()?;
-        let term = |x: &Tensor, weight: f64| masked_mean(&x.flatten_all()?, &scored)? * weight;
-        (term(&best, weights.distance)? + term(&uncertainty, weights.variance)?)? + term(&picked.neg()?, weights.probability)?
-    }
-}
-
-/// Mean of `values` where `mask` is 1 (0 when nothing is masked in).
-fn masked_mean(values: &Tensor, mask: &Tensor) -> Result<Tensor> {
-    (values.mul(mask)?.sum_all()? / (mask.sum_all()? + 1e-9)?)?.to_dtype(DType::F32)
 }
 
 /// `base` [n, ..] with its rows `rows` replaced, in order, by those `replacement` makes for them

@@ -126,8 +126,8 @@ fn tempering(val: &Evaluation, test: &Evaluation) -> Vec<Tempering> {
         .collect()
 }
 
-/// The Table III name of an architecture: its components, and the denoiser's context when it
-/// is not LED's own.
+/// The Table III name of an architecture: its components, the agent frame when it is on, and
+/// the denoiser's context when it is not LED's own.
 pub fn ablation_name(a: &Architecture) -> String {
     let c = a.components;
     let name = match (c.map, c.types, c.kinematics) {
@@ -137,9 +137,10 @@ pub fn ablation_name(a: &Architecture) -> String {
         (true, true, true) => "+ kinematics (full)",
         _ => "other components",
     };
+    let frame = if a.agent_frame { ", agent frame" } else { "" };
     match a.denoiser_context {
-        DenoiserContext::Own => name.to_string(),
-        DenoiserContext::Shared => format!("{name}, shared context"),
+        DenoiserContext::Own => format!("{name}{frame}"),
+        DenoiserContext::Shared => format!("{name}{frame}, shared context"),
     }
 }
 
