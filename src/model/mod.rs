@@ -234,7 +234,7 @@ impl ParkDiffusion {
     /// The current position [b, a, 2] (ego frame) and velocity vector [b, a, 2] (in the model's
     /// frame) of every agent.
     fn now(&self, b: &Batch) -> Result<(Tensor, Tensor)> {
-        let last = b.features.narrow(2, self.config.sample.history - 1, 1)?.squeeze(2)?;
+        let last = self.last_state(b)?;
         let (h, v) = (last.narrow(2, 2, 1)?, last.narrow(2, 3, 1)?);
         let velocity = if self.config.architecture.agent_frame {
             Tensor::cat(&[&v, &v.zeros_like()?], 2)?
@@ -244,13 +244,19 @@ impl ParkDiffusion {
         Ok((last.narrow(2, 0, 2)?, velocity))
     }
 
-    /// Relative trajectories `y` [b, a, .., 2] turned from the model's frame to the ego's
-    /// (`back` false: from the ego's to the model's); the identity in the ego frame.
+    /// Every agent's features at the current (last history) step [b, a, FEATURES].
+    fn last_state(&self, b: &Batch) -> Result<Tensor> {
+        b.features.narrow(2, self.config.sample.history - 1, 1)?.squeeze(2)
+    }
+
+    /// Relative trajectories `y` [b, a, .., 2] turned by each agent's heading: `back` from the
+    /// model's frame into the ego's, otherwise from the ego's into the model's. The identity when
+    /// the model works in the ego frame.
     fn turn(&self, b: &Batch, y: &Tensor, back: bool) -> Result<Tensor> {
         if !self.config.architecture.agent_frame {
             return Ok(y.clone());
         }
-        let h = b.features.narrow(2, self.config.sample.history - 1, 1)?.squeeze(2)?.narrow(2, 2, 1)?;
+        let h = self.last_state(b)?.narrow(2, 2, 1)?;
         let mut shape = h.dims().to_vec();
         shape.splice(2..2, std::iter::repeat_n(1, y.rank() - 3));
         let (c, s) = (h.cos()?.reshape(shape.as_slice())?, h.sin()?.reshape(shape.as_slice())?);
