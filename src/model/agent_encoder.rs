@@ -4,10 +4,10 @@
 //! spatio-temporal branch, a Conv1d over the steps followed by a GRU that skips the steps an
 //! agent was not seen in. The two are concatenated and projected to the model width: e_a.
 
-use super::blocks::{EncoderLayer, Gru, apply, conv1d, linear};
+use super::blocks::{EncoderLayer, Gru, Linear, apply, conv1d, linear};
 use crate::sample::FEATURES;
 use candle_core::{Module, Result, Tensor};
-use candle_nn::{Conv1d, Conv1dConfig, Linear, VarBuilder};
+use candle_nn::{Conv1d, Conv1dConfig, VarBuilder};
 
 /// Per-feature scales that bring metres, radians and m/s to unit size: (x, y, h, v, a_x, a_y) and
 /// the same relative to the ego.

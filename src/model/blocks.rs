@@ -8,7 +8,7 @@
 //! Training draws every weight from its hint with the run's seed (`train::init`).
 
 use candle_core::{D, DType, Module, Result, Tensor};
-use candle_nn::{Conv1d, Conv1dConfig, Embedding, Init, Linear, VarBuilder};
+use candle_nn::{Conv1d, Conv1dConfig, Embedding, Init, VarBuilder};
 
 /// Uniform in ±1/√`fan_in` (the bound in f32, as the weights are).
 fn matrix(fan_in: usize) -> Init {
@@ -20,11 +20,69 @@ const BIAS: Init = Init::Uniform { lo: -0.05, up: 0.05 };
 
 pub fn linear(input: usize, output: usize, vb: VarBuilder) -> Result<Linear> {
     let weight = vb.get_with_hints((output, input), "weight", matrix(input))?;
-    Ok(Linear::new(weight, Some(vb.get_with_hints(output, "bias", BIAS)?)))
+    Linear::new(weight, Some(vb.get_with_hints(output, "bias", BIAS)?))
 }
 
 pub fn linear_no_bias(input: usize, output: usize, vb: VarBuilder) -> Result<Linear> {
-    Ok(Linear::new(vb.get_with_hints((output, input), "weight", matrix(input))?, None))
+    Linear::new(vb.get_with_hints((output, input), "weight", matrix(input))?, None)
+}
+
+/// y = x·Wᵀ + b for `x` [n, in], W [out, in] (PyTorch's layout and checkpoint names, as in
+/// candle-nn). Where W is not a variable (a loaded checkpoint) Wᵀ is also kept laid out in memory:
+/// the matmul on it is faster than on the transposed view (for [25, 64]·[64, 192] 8.2 against
+/// 12.5 µs), and the result is the same.
+pub struct Linear {
+    weight: Tensor,
+    bias: Option<Tensor>,
+    laid_out: Option<Tensor>,
+}
+
+impl Linear {
+    pub fn new(weight: Tensor, bias: Option<Tensor>) -> Result<Linear> {
+        let laid_out = if weight.track_op() { None } else { Some(weight.t()?.contiguous()?) };
+        Ok(Linear { weight, bias, laid_out })
+    }
+
+    pub fn weight(&self) -> &Tensor {
+        &self.weight
+    }
+
+    pub fn bias(&self) -> Option<&Tensor> {
+        self.bias.as_ref()
+    }
+
+    /// Wᵀ [in, out]: the laid-out copy where there is one, else the transposed view.
+    pub fn transposed(&self) -> Result<Tensor> {
+        self.laid_out.clone().map_or_else(|| self.weight.t(), Ok)
+    }
+
+    /// The layers side by side, one matmul giving their outputs concatenated: for laid-out
+    /// layers (a loaded checkpoint) that all have a bias, `None` otherwise.
+    pub fn stacked(layers: &[&Linear]) -> Result<Option<Linear>> {
+        let parts = layers.iter().map(|l| l.laid_out.as_ref().zip(l.bias.as_ref())).collect::<Option<Vec<_>>>();
+        let Some((laid_out, bias)): Option<(Vec<_>, Vec<_>)> = parts.map(|p| p.into_iter().unzip()) else {
+            return Ok(None);
+        };
+        let laid_out = Tensor::cat(&laid_out, 1)?;
+        Ok(Some(Linear { weight: laid_out.t()?, bias: Some(Tensor::cat(&bias, 0)?), laid_out: Some(laid_out) }))
+    }
+
+    /// The layer on inputs `start..start + len` alone, with the bias or without it.
+    pub fn columns(&self, start: usize, len: usize, bias: bool) -> Result<Linear> {
+        let laid_out = self.laid_out.as_ref().map(|w| w.narrow(0, start, len)).transpose()?;
+        let weight = self.weight.narrow(1, start, len)?;
+        Ok(Linear { weight, bias: self.bias.clone().filter(|_| bias), laid_out })
+    }
+}
+
+impl Module for Linear {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let y = x.matmul(&self.transposed()?)?;
+        match &self.bias {
+            Some(b) => y.broadcast_add(b),
+            None => Ok(y),
+        }
+    }
 }
 
 pub fn conv1d(input: usize, output: usize, kernel: usize, cfg: Conv1dConfig, vb: VarBuilder) -> Result<Conv1d> {
@@ -54,7 +112,7 @@ impl Gru {
     pub fn new(input: usize, hidden: usize, vb: VarBuilder) -> Result<Gru> {
         let part = |name: &str, fan_in: usize| -> Result<Linear> {
             let weight = vb.get_with_hints((3 * hidden, fan_in), &format!("weight_{name}_l0"), matrix(fan_in))?;
-            Ok(Linear::new(weight, Some(vb.get_with_hints(3 * hidden, &format!("bias_{name}_l0"), BIAS)?)))
+            Linear::new(weight, Some(vb.get_with_hints(3 * hidden, &format!("bias_{name}_l0"), BIAS)?))
         };
         Ok(Gru { input: part("ih", input)?, hidden: part("hh", hidden)?, width: hidden })
     }
@@ -71,8 +129,7 @@ impl Gru {
         if !tracked && x.device().is_cpu() && x.dtype() == DType::F32 {
             let bias = self.hidden.bias().map(|b| b.to_vec1::<f32>()).transpose()?.unwrap_or_else(|| vec![0.0; 3 * w]);
             let observed = observed.flatten_all()?.to_vec1::<f32>()?;
-            // Laid out once for the ten matmuls of the steps (faster than the transposed view).
-            let weight = self.hidden.weight().t()?.contiguous()?;
+            let weight = self.hidden.transposed()?;
             for step in 0..t {
                 let gates = Gates { step, steps: t, width: w, bias: &bias, observed: &observed };
                 h = inputs.apply_op3_no_bwd(&h.matmul(&weight)?, &h, &gates)?;
@@ -219,21 +276,25 @@ impl LayerNorm {
 
 /// Multi-head attention of queries `x` [b, n, d] over keys and values `y` [b, m, d], where
 /// `mask` [b, m] (1 valid, 0 padding) hides keys. A query whose keys are all hidden gets zeros,
-/// so that an empty set of polylines or agents contributes nothing (and no NaN).
+/// so that an empty set of polylines or agents contributes nothing (and no NaN). A loaded
+/// checkpoint projects keys and values in one matmul (they read the same input).
 pub struct Attention {
     q: Linear,
     k: Linear,
     v: Linear,
     o: Linear,
+    kv: Option<Linear>,
     heads: usize,
 }
 
 impl Attention {
     pub fn new(dim: usize, heads: usize, vb: VarBuilder) -> Result<Attention> {
+        let (k, v) = (linear(dim, dim, vb.pp("k"))?, linear(dim, dim, vb.pp("v"))?);
         Ok(Attention {
             q: linear(dim, dim, vb.pp("q"))?,
-            k: linear(dim, dim, vb.pp("k"))?,
-            v: linear(dim, dim, vb.pp("v"))?,
+            kv: Linear::stacked(&[&k, &v])?,
+            k,
+            v,
             o: linear(dim, dim, vb.pp("o"))?,
             heads,
         })
@@ -245,17 +306,24 @@ impl Attention {
         if m == 0 {
             return x.zeros_like();
         }
-        let dh = d / self.heads;
-        let split = |t: Tensor, len: usize| t.reshape((b, len, self.heads, dh))?.transpose(1, 2)?.contiguous();
-        let q = split(apply(&self.q, x)?, n)?;
-        let k = split(apply(&self.k, y)?, m)?;
-        let v = split(apply(&self.v, y)?, m)?;
-        let scores = (q.matmul(&k.transpose(2, 3)?.contiguous()?)? / (dh as f64).sqrt())?;
+        let (h, dh) = (self.heads, d / self.heads);
+        // Keys and values [b, m, h, dh].
+        let (keys, values) = match &self.kv {
+            Some(kv) => {
+                let both = apply(kv, y)?.reshape((b, m, 2, h, dh))?;
+                (both.narrow(2, 0, 1)?.squeeze(2)?, both.narrow(2, 1, 1)?.squeeze(2)?)
+            }
+            None => (apply(&self.k, y)?.reshape((b, m, h, dh))?, apply(&self.v, y)?.reshape((b, m, h, dh))?),
+        };
+        let q = apply(&self.q, x)?.reshape((b, n, h, dh))?.transpose(1, 2)?.contiguous()?;
+        let keys = keys.permute((0, 2, 3, 1))?.contiguous()?;
+        let values = values.transpose(1, 2)?.contiguous()?;
+        let scores = (q.matmul(&keys)? / (dh as f64).sqrt())?;
         let keep = mask.reshape((b, 1, 1, m))?;
         let hidden = ((keep.ones_like()? - &keep)? * -1e9)?;
         let weights = candle_nn::ops::softmax(&scores.broadcast_add(&hidden)?, D::Minus1)?.broadcast_mul(&keep)?;
         let weights = weights.broadcast_div(&(weights.sum_keepdim(D::Minus1)? + 1e-9)?)?;
-        let out = weights.matmul(&v)?.transpose(1, 2)?.reshape((b, n, d))?;
+        let out = weights.matmul(&values)?.transpose(1, 2)?.reshape((b, n, d))?;
         apply(&self.o, &out)
     }
 }
@@ -297,9 +365,7 @@ mod tests {
     fn the_fused_gates_compute_what_the_tensor_ops_do() {
         let varmap = VarMap::new();
         let trained = Gru::new(6, 8, VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).unwrap();
-        // The same weights as plain tensors, as a checkpoint loads them: nothing tracks gradients.
-        let plain = varmap.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.as_tensor().detach())).collect();
-        let served = Gru::new(6, 8, VarBuilder::from_tensors(plain, DType::F32, &Device::Cpu)).unwrap();
+        let served = Gru::new(6, 8, served(&varmap)).unwrap();
         let x = Tensor::randn(0f32, 1.0, (3, 5, 6), &Device::Cpu).unwrap();
         let observed = Tensor::new(&[[1f32, 1.0, 1.0, 1.0, 1.0], [0.0, 0.0, 1.0, 0.0, 1.0], [0.0; 5]], &Device::Cpu).unwrap();
         let (a, b) = (trained.last(&x, &observed).unwrap(), served.last(&x, &observed).unwrap());
@@ -308,6 +374,54 @@ mod tests {
         assert!(gap < 1e-6, "{gap}");
         // An agent never seen keeps the zero state.
         assert_eq!(b.get(2).unwrap().abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap(), 0.0);
+    }
+
+    /// The weights of `varmap` as plain tensors, as a checkpoint loads them: nothing tracks them.
+    fn served(varmap: &VarMap) -> VarBuilder<'static> {
+        let plain = varmap.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.as_tensor().detach())).collect();
+        VarBuilder::from_tensors(plain, DType::F32, &Device::Cpu)
+    }
+
+    #[test]
+    fn served_attention_with_its_keys_and_values_in_one_matmul_computes_what_training_does() {
+        let varmap = VarMap::new();
+        let trained = Attention::new(8, 2, VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).unwrap();
+        let served = Attention::new(8, 2, served(&varmap)).unwrap();
+        assert!(trained.kv.is_none() && served.kv.is_some(), "each attention must take its own path");
+        let x = Tensor::randn(0f32, 1.0, (2, 3, 8), &Device::Cpu).unwrap();
+        let y = Tensor::randn(0f32, 1.0, (2, 5, 8), &Device::Cpu).unwrap();
+        let mask = Tensor::new(&[[1f32, 1.0, 0.0, 1.0, 0.0], [0.0; 5]], &Device::Cpu).unwrap();
+        let (a, b) = (trained.forward(&x, &y, &mask).unwrap(), served.forward(&x, &y, &mask).unwrap());
+        let gap = (a - &b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+        assert!(gap < 1e-6, "{gap}");
+        // The second sample sees no key: its queries attend to nothing, leaving the output
+        // layer's bias.
+        let rest = b.get(1).unwrap().broadcast_sub(served.o.bias().unwrap()).unwrap();
+        assert_eq!(rest.abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap(), 0.0);
+    }
+
+    #[test]
+    fn stacked_layers_give_their_outputs_side_by_side_and_columns_their_share_of_the_input() {
+        let varmap = VarMap::new();
+        let training = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+        let trained = linear(4, 3, training.pp("a")).unwrap();
+        linear(4, 2, training.pp("b")).unwrap();
+        let vb = served(&varmap);
+        let (a, b) = (linear(4, 3, vb.pp("a")).unwrap(), linear(4, 2, vb.pp("b")).unwrap());
+        let x = Tensor::randn(0f32, 1.0, (5, 4), &Device::Cpu).unwrap();
+        let both = Linear::stacked(&[&a, &b]).unwrap().expect("served layers stack").forward(&x).unwrap();
+        let want = Tensor::cat(&[&a.forward(&x).unwrap(), &b.forward(&x).unwrap()], 1).unwrap();
+        let gap = (both - want).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+        assert!(gap < 1e-6, "{gap}");
+        // The first two inputs alone, without the bias: what the layer adds for them.
+        let zero_rest =
+            Tensor::cat(&[&x.narrow(1, 0, 2).unwrap(), &x.narrow(1, 2, 2).unwrap().zeros_like().unwrap()], 1).unwrap();
+        let got = a.columns(0, 2, false).unwrap().forward(&x.narrow(1, 0, 2).unwrap()).unwrap();
+        let want = a.forward(&zero_rest).unwrap().broadcast_sub(a.bias().unwrap()).unwrap();
+        let gap = (got - want).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+        assert!(gap < 1e-6, "{gap}");
+        // Variables do not stack: training keeps one matmul per layer.
+        assert!(Linear::stacked(&[&trained, &b]).unwrap().is_none());
     }
 
     #[test]

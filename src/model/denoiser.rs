@@ -3,9 +3,9 @@
 //! are LED's "concat-squash" linears, out = W·x ⊙ σ(G·c) + B·c, with c = [C, β, sin β, cos β]
 //! (LED conditions on β_t itself). Widths are chosen for a CPU (LED: 512/256/128).
 
-use super::blocks::{apply, linear, linear_no_bias};
+use super::blocks::{Linear, apply, linear, linear_no_bias};
 use candle_core::{D, Result, Tensor};
-use candle_nn::{Linear, VarBuilder};
+use candle_nn::VarBuilder;
 
 /// The step's features beside C: β, sin β and cos β.
 const STEP_FEATURES: usize = 3;
@@ -42,8 +42,7 @@ impl Squash {
                 // the steps (the same function in another order of summation, so not in
                 // training, whose runs repeat bit for bit).
                 let ctx = context.dim(1)?;
-                let own = Linear::new(w.narrow(1, 0, ctx)?, layer.bias().cloned());
-                let of_step = Linear::new(w.narrow(1, ctx, STEP_FEATURES)?, None);
+                let (own, of_step) = (layer.columns(0, ctx, true)?, layer.columns(ctx, STEP_FEATURES, false)?);
                 apply(&of_step, step)?.broadcast_add(&apply(&own, context)?)?
             };
             out.reshape((s, n, 1, ()))

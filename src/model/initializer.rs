@@ -10,9 +10,9 @@
 //! offsets, as in LED. A linear head gives a logit per mode for the probability branch (the
 //! paper's addition).
 
-use super::blocks::{Mlp, apply, linear};
+use super::blocks::{Linear, Mlp, apply, linear};
 use candle_core::{D, Result, Tensor};
-use candle_nn::{Linear, VarBuilder};
+use candle_nn::VarBuilder;
 
 pub struct Initializer {
     mean: Mlp,
