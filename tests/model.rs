@@ -6,7 +6,7 @@ use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{Optimizer, VarBuilder, VarMap};
 use parkdiffusion::model::batch::Batch;
 use parkdiffusion::model::kinematics::{G, Kinematics, MU, bound, clamp_acceleration};
-use parkdiffusion::model::{Architecture, Config, DenoiserContext, LossWeights, Output, ParkDiffusion};
+use parkdiffusion::model::{Architecture, Config, DenoiserContext, LossWeights, Output, ParkDiffusion, PedestrianAxis};
 use parkdiffusion::sample::{SampleConfig, SampleSet, Split, build_set};
 use parkdiffusion::scene::{AgentType, Class};
 use parkdiffusion::sim::{SimConfig, simulate_recording};
@@ -82,13 +82,24 @@ fn padding_never_changes_real_agents() {
 #[test]
 fn padded_history_steps_cannot_change_any_output() {
     let set = samples_of(9);
-    let (_, m) = model(&set);
+    // The ego frame, and the agent frame with pedestrians along their motion (which reads an
+    // earlier step than the current one).
+    let mut motion = tiny(&set);
+    (motion.architecture.agent_frame, motion.architecture.pedestrian_axis) = (true, PedestrianAxis::Motion);
+    for config in [tiny(&set), motion] {
+        let varmap = VarMap::new();
+        let m = ParkDiffusion::new(config, VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).unwrap();
+        padded_steps_change_nothing(&set, &m);
+    }
+}
+
+fn padded_steps_change_nothing(set: &SampleSet, m: &ParkDiffusion) {
     let partial: Vec<usize> = (0..set.samples.len())
         .filter(|&i| set.samples[i].agents.iter().any(|a| a.history_valid.iter().any(|v| !v)))
         .take(4)
         .collect();
     assert!(!partial.is_empty(), "no agent with a partial history to test");
-    let b = batch(&set, &partial, 64, 48);
+    let b = batch(set, &partial, 64, 48);
     let clean = m.predict(&b, None).unwrap();
     let mut garbage = b.clone();
     let noise = Tensor::randn(0f32, 50.0, b.features.shape(), &Device::Cpu).unwrap();
@@ -121,21 +132,27 @@ fn no_polylines_at_all_is_fine() {
 fn the_agent_frame_changes_coordinates_only() {
     let set = samples_of(9);
     let b = batch(&set, &[0, 1, 2], 64, 48);
-    let run = |agent_frame: bool| {
+    let run = |agent_frame: bool, axis: PedestrianAxis| {
         let mut cfg = tiny(&set);
-        cfg.architecture.agent_frame = agent_frame;
+        (cfg.architecture.agent_frame, cfg.architecture.pedestrian_axis) = (agent_frame, axis);
         let m = ParkDiffusion::new(cfg, VarBuilder::zeros(DType::F32, &Device::Cpu)).unwrap();
         let loss = m.proposal_loss(&b, &LossWeights::default()).unwrap().to_scalar::<f32>().unwrap();
         (m.predict(&b, None).unwrap().trajectories, loss)
     };
-    let ((ego, ego_loss), (own, own_loss)) = (run(false), run(true));
+    let (ego, ego_loss) = run(false, PedestrianAxis::Heading);
     let largest = |t: &Tensor| t.abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
     let last = ego.narrow(3, 9, 1).unwrap();
     let moved = largest(&(&last - ego.narrow(3, 0, 1).unwrap()).unwrap());
     assert!(moved > 1.0, "some agent should move, not just {moved} m");
-    let diff = largest(&(&ego - &own).unwrap());
-    assert!(diff < 1e-3, "the frames' predictions differ by {diff} m");
-    assert!((ego_loss - own_loss).abs() < 1e-4 * ego_loss, "stage-2 loss {ego_loss} in the ego frame, {own_loss} in the agents'");
+    for axis in [PedestrianAxis::Heading, PedestrianAxis::Motion] {
+        let (own, own_loss) = run(true, axis);
+        let diff = largest(&(&ego - &own).unwrap());
+        assert!(diff < 1e-3, "the frames' predictions differ by {diff} m ({axis:?})");
+        assert!(
+            (ego_loss - own_loss).abs() < 1e-4 * ego_loss,
+            "stage-2 loss {ego_loss} in the ego frame, {own_loss} in the agents' ({axis:?})"
+        );
+    }
 }
 
 #[test]

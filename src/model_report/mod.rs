@@ -10,7 +10,7 @@ use crate::eval::probability::{CalibrationSummary, temperature};
 use crate::eval::report::{PredictorReport, Report, predictor_report};
 use crate::eval::{Evaluation, Group, evaluate};
 use crate::model::predictor::ModelPredictor;
-use crate::model::{Architecture, Components, DenoiserContext, ParkDiffusion};
+use crate::model::{Architecture, Components, DenoiserContext, ParkDiffusion, PedestrianAxis};
 use crate::predict::Predictor;
 use crate::sample::{SampleSet, SplitName};
 use crate::train::TrainConfig;
@@ -137,7 +137,11 @@ pub fn ablation_name(a: &Architecture) -> String {
         (true, true, true) => "+ kinematics (full)",
         _ => "other components",
     };
-    let frame = if a.agent_frame { ", agent frame" } else { "" };
+    let frame = match (a.agent_frame, a.pedestrian_axis) {
+        (false, _) => "",
+        (true, PedestrianAxis::Heading) => ", agent frame",
+        (true, PedestrianAxis::Motion) => ", agent frame, pedestrians along their motion",
+    };
     match a.denoiser_context {
         DenoiserContext::Own => format!("{name}{frame}"),
         DenoiserContext::Shared => format!("{name}{frame}, shared context"),
