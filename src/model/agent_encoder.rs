@@ -4,7 +4,8 @@
 //! spatio-temporal branch, a Conv1d over the steps followed by a GRU that skips the steps an
 //! agent was not seen in. The two are concatenated and projected to the model width: e_a.
 
-use super::blocks::{EncoderLayer, Gru, Linear, apply, conv1d, linear};
+use super::blocks::{EncoderLayer, Linear, apply, conv1d, linear};
+use super::gru::Gru;
 use crate::sample::FEATURES;
 use candle_core::{Module, Result, Tensor};
 use candle_nn::{Conv1d, Conv1dConfig, VarBuilder};

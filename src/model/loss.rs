@@ -3,6 +3,7 @@
 //! plus the paper's cross-entropy of the mode probabilities.
 
 use super::batch::Batch;
+use super::frame::Present;
 use super::{LossWeights, ParkDiffusion, Y_SCALE};
 use candle_core::{D, DType, Result, Tensor};
 
@@ -16,9 +17,8 @@ impl ParkDiffusion {
 
     /// The ground truth relative to each agent's current position [b, a, T_f, 2], in the model's
     /// frame.
-    fn truth(&self, b: &Batch) -> Result<Tensor> {
-        let (position, _) = self.now(b)?;
-        self.turn(b, &b.target.broadcast_sub(&position.unsqueeze(2)?)?, false)
+    fn truth(b: &Batch, present: &Present) -> Result<Tensor> {
+        present.turn(&b.target.broadcast_sub(&present.position.unsqueeze(2)?)?, false)
     }
 
     /// Stage 1: the denoiser's noise-prediction error on noised ground truth at random steps
@@ -28,7 +28,7 @@ impl ParkDiffusion {
         let context = self.denoiser_context(b)?;
         let (bs, a, tf, _) = b.target.dims4()?;
         let n = bs * a;
-        let y0 = (self.truth(b)?.reshape((n, tf * 2))? * Y_SCALE)?;
+        let y0 = (Self::truth(b, &self.present(b)?)?.reshape((n, tf * 2))? * Y_SCALE)?;
         let pick = |f: &dyn Fn(usize) -> f64| -> Result<Tensor> {
             Tensor::from_vec(t.iter().map(|&s| f(s) as f32).collect::<Vec<f32>>(), (n, 1), y0.device())
         };
@@ -49,10 +49,11 @@ impl ParkDiffusion {
     /// `probability` × the cross-entropy of the mode probabilities against the best mode.
     pub fn proposal_loss(&self, b: &Batch, weights: &LossWeights) -> Result<Tensor> {
         let (context, denoiser_context) = self.contexts(b)?;
-        let proposal = self.propose(b, &context)?;
+        let present = self.present(b)?;
+        let proposal = self.propose(&present, &context)?;
         let refined = self.refine(&proposal.candidates, &denoiser_context, self.config.architecture.leapfrog_steps)?;
         let (bs, a, k, t, _) = refined.dims5()?;
-        let truth = self.truth(b)?.unsqueeze(2)?;
+        let truth = Self::truth(b, &present)?.unsqueeze(2)?;
         let distance = (refined.broadcast_sub(&truth)?.sqr()?.sum(D::Minus1)? + 1e-9)?.sqrt()?;
         let w: Vec<f32> = (0..t).map(|i| (2.0 - 1.9 * i as f64 / (t - 1).max(1) as f64) as f32).collect();
         let steps = Tensor::from_vec(w, t, refined.device())?;

@@ -18,6 +18,8 @@ pub mod batch;
 pub mod blocks;
 pub mod context;
 pub mod denoiser;
+pub mod frame;
+pub mod gru;
 pub mod initializer;
 pub mod kinematics;
 mod loss;
@@ -27,12 +29,13 @@ pub mod schedule;
 pub mod type_embedding;
 
 use crate::sample::SampleConfig;
-use crate::scene::{AgentType, Class};
 use batch::Batch;
 use candle_core::{D, Result, Tensor};
 use candle_nn::VarBuilder;
 use context::ContextEncoder;
 use denoiser::Denoiser;
+pub use frame::PedestrianAxis;
+use frame::Present;
 use initializer::Initializer;
 use kinematics::Kinematics;
 use schedule::Schedule;
@@ -59,23 +62,6 @@ pub enum DenoiserContext {
     /// The initializer's encoder, computed once per scene and trained in both stages.
     Shared,
 }
-
-/// Which way the x axis of a pedestrian's own frame points (with `agent_frame`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PedestrianAxis {
-    /// Its heading, as for every other agent.
-    #[default]
-    Heading,
-    /// The way it moved over the last [`MOTION_STEPS`] steps where that was at least
-    /// [`MOTION_MIN`] metres, its heading otherwise: a pedestrian's box is nearly square, so the
-    /// tracker's heading of it is the noisiest of its states.
-    Motion,
-}
-
-/// Steps back, and metres moved, for a pedestrian's [`PedestrianAxis::Motion`].
-pub const MOTION_STEPS: usize = 3;
-pub const MOTION_MIN: f64 = 0.5;
 
 /// The whole architecture: every width, depth, head count, K and the diffusion schedule.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -250,114 +236,36 @@ impl ParkDiffusion {
         }
     }
 
-    /// The current position [b, a, 2] (ego frame) and velocity vector [b, a, 2] (in the model's
-    /// frame) of every agent.
-    fn now(&self, b: &Batch) -> Result<(Tensor, Tensor)> {
-        let last = self.last_state(b)?;
-        let (h, v) = (last.narrow(2, 2, 1)?, last.narrow(2, 3, 1)?);
+    /// Every agent's current state and frame for batch `b`.
+    pub fn present(&self, b: &Batch) -> Result<Present> {
         let a = &self.config.architecture;
-        let velocity = match (a.agent_frame, a.pedestrian_axis) {
-            (true, PedestrianAxis::Heading) => Tensor::cat(&[&v, &v.zeros_like()?], 2)?,
-            (true, PedestrianAxis::Motion) => {
-                let (c, s) = self.axes(b)?;
-                let (ch, sh) = (h.cos()?, h.sin()?);
-                let along = ((&ch * &c)? + (&sh * &s)?)?;
-                let across = ((sh * c)? - (ch * s)?)?;
-                Tensor::cat(&[&(along * &v)?, &(across * &v)?], 2)?
-            }
-            (false, _) => Tensor::cat(&[&(h.cos()? * &v)?, &(h.sin()? * &v)?], 2)?,
-        };
-        Ok((last.narrow(2, 0, 2)?, velocity))
-    }
-
-    /// Every agent's features at the current (last history) step [b, a, FEATURES].
-    fn last_state(&self, b: &Batch) -> Result<Tensor> {
-        b.features.narrow(2, self.config.sample.history - 1, 1)?.squeeze(2)
-    }
-
-    /// The cosine and sine [b, a, 1] of the way each agent's own x axis points in the ego frame:
-    /// its heading, or for a pedestrian with [`PedestrianAxis::Motion`] the way it moved.
-    fn axes(&self, b: &Batch) -> Result<(Tensor, Tensor)> {
-        let last = self.last_state(b)?;
-        let h = last.narrow(2, 2, 1)?;
-        let (c, s) = (h.cos()?, h.sin()?);
-        if self.config.architecture.pedestrian_axis == PedestrianAxis::Heading {
-            return Ok((c, s));
-        }
-        let t = self.config.sample.history;
-        let back = t - 1 - MOTION_STEPS.min(t - 1);
-        let moved = (last.narrow(2, 0, 2)? - b.features.narrow(2, back, 1)?.squeeze(2)?.narrow(2, 0, 2)?)?;
-        let distance = moved.sqr()?.sum_keepdim(2)?.sqrt()?;
-        let walks = Self::walkers(&b.types)?;
-        let far = distance.ge(MOTION_MIN)?.to_dtype(distance.dtype())?;
-        let taken = (walks * far)?.mul(&b.step_mask.narrow(2, back, 1)?)?;
-        let unit = moved.broadcast_div(&(distance + 1e-6)?)?;
-        let blend = |motion: Tensor, heading: Tensor| -> Result<Tensor> { motion.mul(&taken)? + heading.mul(&(1.0 - &taken)?)? };
-        Ok((blend(unit.narrow(2, 0, 1)?, c)?, blend(unit.narrow(2, 1, 1)?, s)?))
-    }
-
-    /// Relative trajectories `y` [b, a, .., 2] turned by each agent's own axes: `back` from the
-    /// model's frame into the ego's, otherwise from the ego's into the model's. The identity when
-    /// the model works in the ego frame.
-    fn turn(&self, b: &Batch, y: &Tensor, back: bool) -> Result<Tensor> {
-        if !self.config.architecture.agent_frame {
-            return Ok(y.clone());
-        }
-        let (c, s) = self.axes(b)?;
-        let mut shape = c.dims().to_vec();
-        shape.splice(2..2, std::iter::repeat_n(1, y.rank() - 3));
-        let (c, s) = (c.reshape(shape.as_slice())?, s.reshape(shape.as_slice())?);
-        let s = if back { s } else { s.neg()? };
-        let last = y.rank() - 1;
-        let (x, z) = (y.narrow(last, 0, 1)?, y.narrow(last, 1, 1)?);
-        let turned_x = (x.broadcast_mul(&c)? - z.broadcast_mul(&s)?)?;
-        let turned_z = (x.broadcast_mul(&s)? + z.broadcast_mul(&c)?)?;
-        Tensor::cat(&[&turned_x, &turned_z], last)
-    }
-
-    /// 1 for the agents [b, a, 1] that move as pedestrians, 0 for the others.
-    fn walkers(types: &Tensor) -> Result<Tensor> {
-        let walks = types.flatten_all()?.to_vec1::<u32>()?.into_iter().map(|t| Self::walks(t) as u8 as f32).collect();
-        Tensor::from_vec(walks, (types.dim(0)?, types.dim(1)?, 1), types.device())
-    }
-
-    fn walks(t: u32) -> bool {
-        AgentType::ALL.get(t as usize).is_some_and(|t| t.class() == Class::Pedestrian)
-    }
-
-    /// The rows of the flattened [b·a] agents that move as pedestrians (a first-order ODE); the
-    /// others are point masses.
-    fn pedestrian_rows(types: &Tensor) -> Result<Vec<u32>> {
-        let types = types.flatten_all()?.to_vec1::<u32>()?;
-        Ok((0..types.len() as u32).filter(|&i| Self::walks(types[i as usize])).collect())
+        Present::new(b, self.config.sample.history, a.agent_frame, a.pedestrian_axis)
     }
 
     /// The initializer's proposal, its K candidates turned into relative positions
     /// [b, a, K, T_f, 2] by the kinematic layers (when on). The neural ODE, a step after step
     /// loop, runs for the pedestrians' rows only.
-    pub fn propose(&self, b: &Batch, context: &Tensor) -> Result<initializer::Proposal> {
+    pub fn propose(&self, present: &Present, context: &Tensor) -> Result<initializer::Proposal> {
         let proposal = self.initializer.forward(context)?;
         let Some(kin) = &self.kinematics else { return Ok(proposal) };
         let (bs, a, k, t, _) = proposal.candidates.dims5()?;
         let u = proposal.candidates.reshape((bs * a, k, t, 2))?;
-        let (_, velocity) = self.now(b)?;
-        let mass = kin.point_mass(&u, &velocity.reshape((bs * a, 2))?)?;
+        let mass = kin.point_mass(&u, &present.velocity.reshape((bs * a, 2))?)?;
         let walk = |rows: &Tensor| kin.pedestrian(&u.index_select(rows, 0)?);
-        let candidates = with_rows(&mass, &Self::pedestrian_rows(&b.types)?, walk)?.reshape((bs, a, k, t, 2))?;
+        let candidates = with_rows(&mass, &present.walking, walk)?.reshape((bs, a, k, t, 2))?;
         Ok(initializer::Proposal { candidates, ..proposal })
     }
 
     /// With kinematics, the refined point-mass trajectories held to ||a|| ≤ μg once more.
-    fn bounded(&self, b: &Batch, y: Tensor) -> Result<Tensor> {
+    fn bounded(&self, present: &Present, y: Tensor) -> Result<Tensor> {
         if self.kinematics.is_none() {
             return Ok(y);
         }
         let (bs, a, k, t, _) = y.dims5()?;
         let flat = y.reshape((bs * a, k, t, 2))?;
-        let (_, velocity) = self.now(b)?;
-        let mass = kinematics::clamp_acceleration(&flat, &velocity.reshape((bs * a, 2))?, self.config.sample.dt)?;
+        let mass = kinematics::clamp_acceleration(&flat, &present.velocity.reshape((bs * a, 2))?, self.config.sample.dt)?;
         let as_refined = |rows: &Tensor| flat.index_select(rows, 0);
-        with_rows(&mass, &Self::pedestrian_rows(&b.types)?, as_refined)?.reshape((bs, a, k, t, 2))
+        with_rows(&mass, &present.walking, as_refined)?.reshape((bs, a, k, t, 2))
     }
 
     /// Leapfrog refinement: `y` (relative positions [b, a, K, T_f, 2]) stands in for the sample at
@@ -387,12 +295,12 @@ impl ParkDiffusion {
     /// steps (`inference_steps` by default).
     pub fn predict(&self, b: &Batch, steps: Option<usize>) -> Result<Output> {
         let (context, denoiser_context) = self.contexts(b)?;
-        let proposal = self.propose(b, &context)?;
+        let present = self.present(b)?;
+        let proposal = self.propose(&present, &context)?;
         let refined =
             self.refine(&proposal.candidates, &denoiser_context, steps.unwrap_or(self.config.architecture.inference_steps))?;
-        let refined = self.turn(b, &self.bounded(b, refined)?, true)?;
-        let (position, _) = self.now(b)?;
-        let trajectories = refined.broadcast_add(&position.unsqueeze(2)?.unsqueeze(2)?)?;
+        let refined = present.turn(&self.bounded(&present, refined)?, true)?;
+        let trajectories = refined.broadcast_add(&present.position.unsqueeze(2)?.unsqueeze(2)?)?;
         Ok(Output { trajectories, probabilities: candle_nn::ops::softmax(&proposal.logits, D::Minus1)? })
     }
 }
@@ -415,66 +323,7 @@ fn with_rows(base: &Tensor, rows: &[u32], replacement: impl FnOnce(&Tensor) -> R
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sample::FEATURES;
-    use candle_core::{DType, Device};
-    use std::f32::consts::FRAC_PI_2;
-
-    #[test]
-    fn a_walking_pedestrians_axis_is_the_way_it_moved_and_every_other_agents_its_heading() {
-        let (t, cpu) = (10, &Device::Cpu);
-        // (type, heading, metres east per step, first seen step): a pedestrian walking east while
-        // its box says north, one standing, a car driving east while its box says north, and a
-        // pedestrian walking east seen only after the step the axis looks back to.
-        let agents = [(3u32, FRAC_PI_2, 1.0, 0), (3, 0.3, 0.0, 0), (0, FRAC_PI_2, 1.0, 0), (3, FRAC_PI_2, 1.0, 7)];
-        let (mut features, mut seen) = (vec![0f32; agents.len() * t * FEATURES], vec![0f32; agents.len() * t]);
-        for (i, &(_, heading, east, first)) in agents.iter().enumerate() {
-            for step in 0..t {
-                let row = &mut features[(i * t + step) * FEATURES..][..FEATURES];
-                row[..4].copy_from_slice(&[east * (step as f32 - 9.0), 0.0, heading, 2.5 * east]);
-                seen[i * t + step] = (step >= first) as u8 as f32;
-            }
-        }
-        let n = agents.len();
-        let tensor = |v: Vec<f32>, shape: &[usize]| Tensor::from_vec(v, shape, cpu).unwrap();
-        let b = Batch {
-            features: tensor(features, &[1, n, t, FEATURES]),
-            step_mask: tensor(seen, &[1, n, t]),
-            agent_mask: tensor(vec![1.0; n], &[1, n]),
-            types: Tensor::from_vec(agents.map(|a| a.0).to_vec(), (1, n), cpu).unwrap(),
-            soft: tensor(vec![], &[1, 0, 16]),
-            soft_mask: tensor(vec![], &[1, 0]),
-            hard: tensor(vec![], &[1, 0, 16]),
-            hard_mask: tensor(vec![], &[1, 0]),
-            target: tensor(vec![0.0; n * 20], &[1, n, 10, 2]),
-            target_mask: tensor(vec![1.0; n * 10], &[1, n, 10]),
-        };
-        let mut config = Config::new(SampleConfig::default());
-        config.architecture.agent_frame = true;
-        // Per axis: the first walker's axis, and its velocity in its frame (the tracker's speed
-        // along the tracker's heading, north).
-        let cases = [(PedestrianAxis::Motion, [1.0, 0.0], [0.0, 2.5]), (PedestrianAxis::Heading, [0.0, 1.0], [2.5, 0.0])];
-        for (axis, first, velocity) in cases {
-            config.architecture.pedestrian_axis = axis;
-            let m = ParkDiffusion::new(config.clone(), VarBuilder::zeros(DType::F32, cpu)).unwrap();
-            let (c, s) = m.axes(&b).unwrap();
-            let got: Vec<[f32; 2]> = c
-                .flatten_all()
-                .unwrap()
-                .to_vec1()
-                .unwrap()
-                .into_iter()
-                .zip(s.flatten_all().unwrap().to_vec1().unwrap())
-                .map(|(c, s)| [c, s])
-                .collect();
-            let want = [first, [0.3f32.cos(), 0.3f32.sin()], [0.0, 1.0], [0.0, 1.0]];
-            for (g, w) in got.iter().zip(want) {
-                assert!((g[0] - w[0]).abs() < 1e-5 && (g[1] - w[1]).abs() < 1e-5, "{axis:?}: {got:?}, not {want:?}");
-            }
-            let (_, v) = m.now(&b).unwrap();
-            let v: Vec<f32> = v.get(0).unwrap().get(0).unwrap().to_vec1().unwrap();
-            assert!((v[0] - velocity[0]).abs() < 1e-5 && (v[1] - velocity[1]).abs() < 1e-5, "{axis:?}: velocity {v:?}");
-        }
-    }
+    use candle_core::Device;
 
     #[test]
     fn with_rows_replaces_just_those_rows_in_order_and_skips_the_work_when_there_are_none() {
