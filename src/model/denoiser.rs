@@ -113,8 +113,7 @@ mod tests {
         let cpu = &Device::Cpu;
         let trained = Denoiser::new(6, 16, 8, 3, VarBuilder::from_varmap(&varmap, DType::F32, cpu)).unwrap();
         // The same weights as plain tensors, as a checkpoint loads them (the other path).
-        let plain = varmap.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.as_tensor().detach())).collect();
-        let served = Denoiser::new(6, 16, 8, 3, VarBuilder::from_tensors(plain, DType::F32, cpu)).unwrap();
+        let served = Denoiser::new(6, 16, 8, 3, super::super::blocks::served(&varmap)).unwrap();
         let (n, k) = (5, 4);
         let context = Tensor::randn(0f32, 1.0, (n, 8), cpu).unwrap();
         let y = Tensor::randn(0f32, 1.0, (n, k, 6), cpu).unwrap();

@@ -130,6 +130,7 @@ impl candle_core::CustomOp3 for Gates<'_> {
         Ok((candle_core::CpuStorage::F32(next), candle_core::Shape::from((n, w))))
     }
 }
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,7 +8,7 @@
 //! - The denoiser's last steps move the candidates a little, so the final vehicle trajectories are
 //!   held to the bound once more by [`clamp_acceleration`] (a no-op wherever they respect it).
 //!
-//! Positions are relative to the agent's current position, in the ego frame.
+//! Positions are relative to the agent's current position, in the model's frame ([`super::frame`]).
 
 use super::blocks::Mlp;
 use candle_core::{D, Result, Tensor};

@@ -10,8 +10,9 @@
 //! ([`DenoiserContext::Own`]); [`DenoiserContext::Shared`] computes one context per scene for both
 //! (cheaper on a CPU, where the context dominates the cost, but stage 2 then changes what the
 //! frozen denoiser sees). Trajectories are positions relative to each agent's current position,
-//! in the ego's axes or (with `agent_frame`) the agent's own, turned back into the ego frame at
-//! the end; scaled by [`Y_SCALE`] inside the diffusion.
+//! in the ego's axes or (with `agent_frame`) the agent's own ([`frame`]), turned back into the
+//! ego frame at the end; scaled by [`Y_SCALE`] inside the diffusion. The agent encoder's GRU is
+//! in [`gru`].
 
 pub mod agent_encoder;
 pub mod batch;
