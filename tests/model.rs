@@ -6,7 +6,7 @@ use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{Optimizer, VarBuilder, VarMap};
 use parkdiffusion::model::batch::Batch;
 use parkdiffusion::model::kinematics::{G, Kinematics, MU, bound, clamp_acceleration};
-use parkdiffusion::model::{Architecture, Config, DenoiserContext, LossWeights, Output, ParkDiffusion, PedestrianAxis};
+use parkdiffusion::model::{Architecture, Config, DenoiserContext, LossWeights, MapView, Output, ParkDiffusion, PedestrianAxis};
 use parkdiffusion::sample::{SampleConfig, SampleSet, Split, build_set};
 use parkdiffusion::scene::{AgentType, Class};
 use parkdiffusion::sim::{SimConfig, simulate_recording};
@@ -31,10 +31,21 @@ fn tiny(set: &SampleSet) -> Config {
 }
 
 fn model(set: &SampleSet) -> (VarMap, ParkDiffusion) {
+    built(tiny(set))
+}
+
+fn built(config: Config) -> (VarMap, ParkDiffusion) {
     let varmap = VarMap::new();
     let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
-    let m = ParkDiffusion::new(tiny(set), vb).unwrap();
+    let m = ParkDiffusion::new(config, vb).unwrap();
     (varmap, m)
+}
+
+/// `tiny` with each agent attending to its nearest polylines only.
+fn tiny_local(set: &SampleSet) -> Config {
+    let mut cfg = tiny(set);
+    cfg.architecture.map_view = MapView::Local(4);
+    cfg
 }
 
 fn batch(set: &SampleSet, picks: &[usize], soft: usize, hard: usize) -> Batch {
@@ -59,7 +70,12 @@ fn outputs_have_the_right_shapes_and_probabilities() {
 #[test]
 fn padding_never_changes_real_agents() {
     let set = samples();
-    let (_, m) = model(&set);
+    for config in [tiny(&set), tiny_local(&set)] {
+        padding_changes_nothing(&set, &built(config).1);
+    }
+}
+
+fn padding_changes_nothing(set: &SampleSet, m: &ParkDiffusion) {
     // The sample with the fewest agents, alone and beside the one with the most.
     let order: Vec<usize> = {
         let mut v: Vec<usize> = (0..set.samples.len()).collect();
@@ -69,8 +85,8 @@ fn padding_never_changes_real_agents() {
     let (small, big) = (order[0], order[order.len() - 1]);
     assert!(set.samples[big].agents.len() > set.samples[small].agents.len());
     let n = set.samples[small].agents.len();
-    let alone = m.predict(&batch(&set, &[small], 64, 48), None).unwrap();
-    let beside = m.predict(&batch(&set, &[small, big], 80, 60), None).unwrap();
+    let alone = m.predict(&batch(set, &[small], 64, 48), None).unwrap();
+    let beside = m.predict(&batch(set, &[small, big], 80, 60), None).unwrap();
     let a = alone.trajectories.narrow(1, 0, n).unwrap();
     let b = beside.trajectories.narrow(0, 0, 1).unwrap().narrow(1, 0, n).unwrap();
     let diff = (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
@@ -82,11 +98,11 @@ fn padding_never_changes_real_agents() {
 #[test]
 fn padded_history_steps_cannot_change_any_output() {
     let set = samples_of(9);
-    // The ego frame, and the agent frame with pedestrians along their motion (which reads an
-    // earlier step than the current one).
+    // The ego frame, the agent frame with pedestrians along their motion (which reads an
+    // earlier step than the current one), and the local view of the map.
     let mut motion = tiny(&set);
     (motion.architecture.agent_frame, motion.architecture.pedestrian_axis) = (true, PedestrianAxis::Motion);
-    for config in [tiny(&set), motion] {
+    for config in [tiny(&set), motion, tiny_local(&set)] {
         let varmap = VarMap::new();
         let m = ParkDiffusion::new(config, VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).unwrap();
         padded_steps_change_nothing(&set, &m);
@@ -119,10 +135,11 @@ fn padded_steps_change_nothing(set: &SampleSet, m: &ParkDiffusion) {
 #[test]
 fn no_polylines_at_all_is_fine() {
     let set = samples();
-    let (_, m) = model(&set);
-    let out = m.predict(&batch(&set, &[0], 0, 0), None).unwrap();
-    let values: Vec<f32> = out.trajectories.flatten_all().unwrap().to_vec1().unwrap();
-    assert!(values.iter().all(|v| v.is_finite()));
+    for config in [tiny(&set), tiny_local(&set)] {
+        let out = built(config).1.predict(&batch(&set, &[0], 0, 0), None).unwrap();
+        let values: Vec<f32> = out.trajectories.flatten_all().unwrap().to_vec1().unwrap();
+        assert!(values.iter().all(|v| v.is_finite()));
+    }
 }
 
 /// The agent frame changes coordinates only: with every weight zero (vehicles drive on at their
@@ -158,11 +175,14 @@ fn the_agent_frame_changes_coordinates_only() {
 #[test]
 fn every_weight_receives_a_gradient() {
     let set = samples_of(9);
-    for context in [DenoiserContext::Own, DenoiserContext::Shared] {
-        let varmap = VarMap::new();
+    for (context, view) in [
+        (DenoiserContext::Own, MapView::Scene),
+        (DenoiserContext::Shared, MapView::Scene),
+        (DenoiserContext::Own, MapView::Local(4)),
+    ] {
         let mut cfg = tiny(&set);
-        cfg.architecture.denoiser_context = context;
-        let m = ParkDiffusion::new(cfg, VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).unwrap();
+        (cfg.architecture.denoiser_context, cfg.architecture.map_view) = (context, view);
+        let (varmap, m) = built(cfg);
         every_weight_learns(&set, &varmap, &m);
     }
 }

@@ -175,19 +175,8 @@ impl Attention {
 
     pub fn forward(&self, x: &Tensor, y: &Tensor, mask: &Tensor) -> Result<Tensor> {
         let (b, n, d) = x.dims3()?;
-        let m = y.dim(1)?;
-        if m == 0 {
-            return x.zeros_like();
-        }
-        let (h, dh) = (self.heads, d / self.heads);
-        // Keys and values [b, m, h, dh].
-        let (keys, values) = match &self.kv {
-            Some(kv) => {
-                let both = apply(kv, y)?.reshape((b, m, 2, h, dh))?;
-                (both.narrow(2, 0, 1)?.squeeze(2)?, both.narrow(2, 1, 1)?.squeeze(2)?)
-            }
-            None => (apply(&self.k, y)?.reshape((b, m, h, dh))?, apply(&self.v, y)?.reshape((b, m, h, dh))?),
-        };
+        let Some((keys, values)) = self.keys_values(y)? else { return x.zeros_like() };
+        let (m, h, dh) = (y.dim(1)?, self.heads, d / self.heads);
         let q = apply(&self.q, x)?.reshape((b, n, h, dh))?.transpose(1, 2)?.contiguous()?;
         let keys = keys.permute((0, 2, 3, 1))?.contiguous()?;
         let values = values.transpose(1, 2)?.contiguous()?;
@@ -198,6 +187,42 @@ impl Attention {
         let weights = weights.broadcast_div(&(weights.sum_keepdim(D::Minus1)? + 1e-9)?)?;
         let out = weights.matmul(&values)?.transpose(1, 2)?.reshape((b, n, d))?;
         apply(&self.o, &out)
+    }
+
+    /// The same for one query per batch row, `x` [b, d] → [b, d]: products and sums instead of
+    /// a batch of b·h matmuls of one row each, which for an agent's own few polylines cost more
+    /// in calls than in arithmetic.
+    pub fn forward_one(&self, x: &Tensor, y: &Tensor, mask: &Tensor) -> Result<Tensor> {
+        let (b, d) = x.dims2()?;
+        let Some((keys, values)) = self.keys_values(y)? else { return x.zeros_like() };
+        let (m, h, dh) = (y.dim(1)?, self.heads, d / self.heads);
+        let q = apply(&self.q, x)?.reshape((b, 1, h, dh))?;
+        let scores = (keys.broadcast_mul(&q)?.sum(D::Minus1)? / (dh as f64).sqrt())?; // [b, m, h]
+        let keep = mask.reshape((b, m, 1))?;
+        let hidden = ((keep.ones_like()? - &keep)? * -1e9)?;
+        let weights = candle_nn::ops::softmax(&scores.broadcast_add(&hidden)?, 1)?.broadcast_mul(&keep)?;
+        let weights = weights.broadcast_div(&(weights.sum_keepdim(1)? + 1e-9)?)?;
+        // The weighted sum over the keys as a sum over the last, contiguous axis: a sum over a
+        // middle one took twice as long.
+        let values = values.permute((0, 2, 3, 1))?.contiguous()?; // [b, h, dh, m]
+        let out = values.broadcast_mul(&weights.permute((0, 2, 1))?.unsqueeze(2)?)?.sum(D::Minus1)?;
+        apply(&self.o, &out.reshape((b, d))?)
+    }
+
+    /// Keys and values [b, m, h, dh] of `y` [b, m, d]; `None` when there are no keys.
+    fn keys_values(&self, y: &Tensor) -> Result<Option<(Tensor, Tensor)>> {
+        let (b, m, d) = y.dims3()?;
+        if m == 0 {
+            return Ok(None);
+        }
+        let (h, dh) = (self.heads, d / self.heads);
+        Ok(Some(match &self.kv {
+            Some(kv) => {
+                let both = apply(kv, y)?.reshape((b, m, 2, h, dh))?;
+                (both.narrow(2, 0, 1)?.squeeze(2)?, both.narrow(2, 1, 1)?.squeeze(2)?)
+            }
+            None => (apply(&self.k, y)?.reshape((b, m, h, dh))?, apply(&self.v, y)?.reshape((b, m, h, dh))?),
+        }))
     }
 }
 

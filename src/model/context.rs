@@ -25,7 +25,7 @@ impl ContextEncoder {
         let (c, dim) = (m.components, m.dim);
         Ok(ContextEncoder {
             agents: AgentEncoder::new(s.history, dim, m.heads, m.encoder_layers, vb.pp(PARTS[0]))?,
-            map: c.map.then(|| MapEncoder::new(s.polyline_points, dim, m.heads, vb.pp(PARTS[1]))).transpose()?,
+            map: c.map.then(|| MapEncoder::new(s.polyline_points, dim, m.heads, m.map_view, vb.pp(PARTS[1]))).transpose()?,
             types: c.types.then(|| TypeEmbedding::new(dim, vb.pp(PARTS[2]))).transpose()?,
         })
     }
@@ -39,7 +39,7 @@ impl ContextEncoder {
     pub fn forward(&self, b: &Batch) -> Result<Tensor> {
         let mut e = self.agents.forward(&b.features, &b.step_mask, &b.agent_mask)?;
         if let Some(map) = &self.map {
-            e = map.forward(&e, &b.soft, &b.soft_mask, &b.hard, &b.hard_mask)?;
+            e = map.forward(&e, b)?;
         }
         if let Some(types) = &self.types {
             e = types.forward(&e, &b.types)?;

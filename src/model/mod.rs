@@ -39,6 +39,7 @@ pub use frame::PedestrianAxis;
 use frame::Present;
 use initializer::Initializer;
 use kinematics::Kinematics;
+pub use map_encoder::MapView;
 use schedule::Schedule;
 use serde::{Deserialize, Serialize};
 
@@ -74,6 +75,8 @@ pub struct Architecture {
     /// x along its heading) rather than in the ego's (origin at the agent, axes the ego's).
     pub agent_frame: bool,
     pub pedestrian_axis: PedestrianAxis,
+    /// The polylines each agent attends to: the whole scene's or its nearest.
+    pub map_view: MapView,
     /// Model width.
     pub dim: usize,
     pub heads: usize,
@@ -104,6 +107,7 @@ impl Default for Architecture {
             denoiser_context: DenoiserContext::Own,
             agent_frame: false,
             pedestrian_axis: PedestrianAxis::Heading,
+            map_view: MapView::Scene,
             dim: 64,
             heads: 4,
             encoder_layers: 2,
@@ -129,6 +133,9 @@ impl Architecture {
         }
         if self.denoiser_layers < 2 || self.modes == 0 || self.hidden == 0 || self.ode_hidden == 0 {
             return fail("denoiser_layers must be at least 2, and modes, hidden and ode_hidden positive".into());
+        }
+        if self.map_view == MapView::Local(0) {
+            return fail("map_view: a local view needs at least one polyline of each kind".into());
         }
         let within = |steps: usize| (1..=self.diffusion_steps).contains(&steps);
         if !within(self.leapfrog_steps) || !within(self.inference_steps) {

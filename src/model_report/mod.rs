@@ -10,7 +10,7 @@ use crate::eval::probability::{CalibrationSummary, temperature};
 use crate::eval::report::{PredictorReport, Report, predictor_report};
 use crate::eval::{Evaluation, Group, evaluate};
 use crate::model::predictor::ModelPredictor;
-use crate::model::{Architecture, Components, DenoiserContext, ParkDiffusion, PedestrianAxis};
+use crate::model::{Architecture, Components, DenoiserContext, MapView, ParkDiffusion, PedestrianAxis};
 use crate::predict::Predictor;
 use crate::sample::{SampleSet, SplitName};
 use crate::train::TrainConfig;
@@ -142,9 +142,13 @@ pub fn ablation_name(a: &Architecture) -> String {
         (true, PedestrianAxis::Heading) => ", agent frame",
         (true, PedestrianAxis::Motion) => ", agent frame, pedestrians along their motion",
     };
+    let map = match a.map_view {
+        MapView::Scene => String::new(),
+        MapView::Local(n) => format!(", each agent's {n} nearest polylines"),
+    };
     match a.denoiser_context {
-        DenoiserContext::Own => format!("{name}{frame}"),
-        DenoiserContext::Shared => format!("{name}{frame}, shared context"),
+        DenoiserContext::Own => format!("{name}{frame}{map}"),
+        DenoiserContext::Shared => format!("{name}{frame}{map}, shared context"),
     }
 }
 
