@@ -181,10 +181,7 @@ impl Attention {
         let keys = keys.permute((0, 2, 3, 1))?.contiguous()?;
         let values = values.transpose(1, 2)?.contiguous()?;
         let scores = (q.matmul(&keys)? / (dh as f64).sqrt())?;
-        let keep = mask.reshape((b, 1, 1, m))?;
-        let hidden = ((keep.ones_like()? - &keep)? * -1e9)?;
-        let weights = candle_nn::ops::softmax(&scores.broadcast_add(&hidden)?, D::Minus1)?.broadcast_mul(&keep)?;
-        let weights = weights.broadcast_div(&(weights.sum_keepdim(D::Minus1)? + 1e-9)?)?;
+        let weights = masked_softmax(&scores, &mask.reshape((b, 1, 1, m))?, 3)?;
         let out = weights.matmul(&values)?.transpose(1, 2)?.reshape((b, n, d))?;
         apply(&self.o, &out)
     }
@@ -198,10 +195,7 @@ impl Attention {
         let (m, h, dh) = (y.dim(1)?, self.heads, d / self.heads);
         let q = apply(&self.q, x)?.reshape((b, 1, h, dh))?;
         let scores = (keys.broadcast_mul(&q)?.sum(D::Minus1)? / (dh as f64).sqrt())?; // [b, m, h]
-        let keep = mask.reshape((b, m, 1))?;
-        let hidden = ((keep.ones_like()? - &keep)? * -1e9)?;
-        let weights = candle_nn::ops::softmax(&scores.broadcast_add(&hidden)?, 1)?.broadcast_mul(&keep)?;
-        let weights = weights.broadcast_div(&(weights.sum_keepdim(1)? + 1e-9)?)?;
+        let weights = masked_softmax(&scores, &mask.reshape((b, m, 1))?, 1)?;
         // The weighted sum over the keys as a sum over the last, contiguous axis: a sum over a
         // middle one took twice as long.
         let values = values.permute((0, 2, 3, 1))?.contiguous()?; // [b, h, dh, m]
@@ -224,6 +218,14 @@ impl Attention {
             None => (apply(&self.k, y)?.reshape((b, m, h, dh))?, apply(&self.v, y)?.reshape((b, m, h, dh))?),
         }))
     }
+}
+
+/// Softmax of `scores` along `dim` over the keys that `keep` (1 valid, 0 hidden; broadcast to
+/// the scores) lets through; zeros where it lets none through.
+fn masked_softmax(scores: &Tensor, keep: &Tensor, dim: usize) -> Result<Tensor> {
+    let hidden = ((keep.ones_like()? - keep)? * -1e9)?;
+    let weights = candle_nn::ops::softmax(&scores.broadcast_add(&hidden)?, dim)?.broadcast_mul(keep)?;
+    weights.broadcast_div(&(weights.sum_keepdim(dim)? + 1e-9)?)
 }
 
 /// A pre-norm transformer encoder layer: self-attention, then a feed-forward network, each with

@@ -5,7 +5,7 @@
 use super::Config;
 use super::agent_encoder::AgentEncoder;
 use super::batch::Batch;
-use super::map_encoder::MapEncoder;
+use super::map_encoder::{MapEncoder, MapInput};
 use super::type_embedding::TypeEmbedding;
 use candle_core::{Result, Tensor};
 use candle_nn::VarBuilder;
@@ -25,7 +25,7 @@ impl ContextEncoder {
         let (c, dim) = (m.components, m.dim);
         Ok(ContextEncoder {
             agents: AgentEncoder::new(s.history, dim, m.heads, m.encoder_layers, vb.pp(PARTS[0]))?,
-            map: c.map.then(|| MapEncoder::new(s.polyline_points, dim, m.heads, m.map_view, vb.pp(PARTS[1]))).transpose()?,
+            map: c.map.then(|| MapEncoder::new(s.polyline_points, dim, m.heads, vb.pp(PARTS[1]))).transpose()?,
             types: c.types.then(|| TypeEmbedding::new(dim, vb.pp(PARTS[2]))).transpose()?,
         })
     }
@@ -35,11 +35,12 @@ impl ContextEncoder {
         PARTS.iter().any(|p| name.strip_prefix(p).is_some_and(|rest| rest.starts_with('.')))
     }
 
-    /// C [b, a, dim] for the agents of `b`.
-    pub fn forward(&self, b: &Batch) -> Result<Tensor> {
+    /// C [b, a, dim] for the agents of `b`, with its polylines as `map` (`None` without the map
+    /// encoder).
+    pub fn forward(&self, b: &Batch, map: Option<&MapInput>) -> Result<Tensor> {
         let mut e = self.agents.forward(&b.features, &b.step_mask, &b.agent_mask)?;
-        if let Some(map) = &self.map {
-            e = map.forward(&e, b)?;
+        if let (Some(encoder), Some(map)) = (&self.map, map) {
+            e = encoder.forward(&e, map)?;
         }
         if let Some(types) = &self.types {
             e = types.forward(&e, &b.types)?;

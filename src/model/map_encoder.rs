@@ -35,41 +35,61 @@ pub struct MapEncoder {
     hard: Mlp,
     to_soft: Attention,
     to_hard: Attention,
-    view: MapView,
+}
+
+/// The polylines as the map encoder reads them, [b, s, p·2] with masks [b, s]: the scene's, or
+/// (`per_agent`) each agent's own, [b·a, n, p·2]. Made once per batch, for both context encoders.
+pub struct MapInput {
+    soft: Tensor,
+    soft_mask: Tensor,
+    hard: Tensor,
+    hard_mask: Tensor,
+    per_agent: bool,
+}
+
+impl MapInput {
+    pub fn new(batch: &Batch, view: MapView) -> Result<MapInput> {
+        Ok(match view {
+            MapView::Scene => MapInput {
+                soft: batch.soft.clone(),
+                soft_mask: batch.soft_mask.clone(),
+                hard: batch.hard.clone(),
+                hard_mask: batch.hard_mask.clone(),
+                per_agent: false,
+            },
+            MapView::Local(n) => {
+                let pose = Pose::current(batch)?;
+                let (soft, soft_mask) = pose.nearest(&batch.soft, &batch.soft_mask, n)?;
+                let (hard, hard_mask) = pose.nearest(&batch.hard, &batch.hard_mask, n)?;
+                MapInput { soft, soft_mask, hard, hard_mask, per_agent: true }
+            }
+        })
+    }
 }
 
 impl MapEncoder {
-    pub fn new(points: usize, dim: usize, heads: usize, view: MapView, vb: VarBuilder) -> Result<MapEncoder> {
+    pub fn new(points: usize, dim: usize, heads: usize, vb: VarBuilder) -> Result<MapEncoder> {
         Ok(MapEncoder {
             soft: Mlp::new(points * 2, dim, dim, vb.pp("soft_mlp"))?,
             hard: Mlp::new(points * 2, dim, dim, vb.pp("hard_mlp"))?,
             to_soft: Attention::new(dim, heads, vb.pp("soft_attention"))?,
             to_hard: Attention::new(dim, heads, vb.pp("hard_attention"))?,
-            view,
         })
     }
 
-    /// `agents` [b, a, dim] with the polylines of `batch` → [b, a, dim].
-    pub fn forward(&self, agents: &Tensor, batch: &Batch) -> Result<Tensor> {
-        let (b, a, dim) = agents.dims3()?;
-        let encode = |mlp: &Mlp, lines: &Tensor| mlp.forward(&(lines * SCALE)?);
-        match self.view {
-            MapView::Scene => {
-                let (soft, hard) = (encode(&self.soft, &batch.soft)?, encode(&self.hard, &batch.hard)?);
-                let with_soft = (agents + self.to_soft.forward(agents, &soft, &batch.soft_mask)?)?;
-                &with_soft + self.to_hard.forward(&with_soft, &hard, &batch.hard_mask)?
-            }
-            MapView::Local(n) => {
-                let pose = Pose::current(batch)?;
-                let (soft, soft_mask) = pose.nearest(&batch.soft, &batch.soft_mask, n)?;
-                let (hard, hard_mask) = pose.nearest(&batch.hard, &batch.hard_mask, n)?;
-                let (soft, hard) = (encode(&self.soft, &soft)?, encode(&self.hard, &hard)?);
-                // One query per agent over its own polylines.
-                let agents = agents.reshape((b * a, dim))?;
-                let with_soft = (&agents + self.to_soft.forward_one(&agents, &soft, &soft_mask)?)?;
-                (&with_soft + self.to_hard.forward_one(&with_soft, &hard, &hard_mask)?)?.reshape((b, a, dim))
-            }
+    /// `agents` [b, a, dim] with the polylines of `map` → [b, a, dim].
+    pub fn forward(&self, agents: &Tensor, map: &MapInput) -> Result<Tensor> {
+        let soft = self.soft.forward(&(&map.soft * SCALE)?)?;
+        let hard = self.hard.forward(&(&map.hard * SCALE)?)?;
+        if !map.per_agent {
+            let with_soft = (agents + self.to_soft.forward(agents, &soft, &map.soft_mask)?)?;
+            return &with_soft + self.to_hard.forward(&with_soft, &hard, &map.hard_mask)?;
         }
+        // One query per agent over its own polylines.
+        let (b, a, dim) = agents.dims3()?;
+        let agents = agents.reshape((b * a, dim))?;
+        let with_soft = (&agents + self.to_soft.forward_one(&agents, &soft, &map.soft_mask)?)?;
+        (&with_soft + self.to_hard.forward_one(&with_soft, &hard, &map.hard_mask)?)?.reshape((b, a, dim))
     }
 }
 
@@ -194,9 +214,10 @@ mod tests {
         let change = |view: MapView| {
             let varmap = VarMap::new();
             let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
-            let map = MapEncoder::new(2, 16, 2, view, vb).unwrap();
-            let before = map.forward(&features, &scene(&agents, &lines, 0.0, [0.0, 0.0])).unwrap();
-            let after = map.forward(&features, &scene(&agents, &lines, 0.9, [12.0, -30.0])).unwrap();
+            let map = MapEncoder::new(2, 16, 2, vb).unwrap();
+            let seen = |batch: &Batch| map.forward(&features, &MapInput::new(batch, view).unwrap()).unwrap();
+            let before = seen(&scene(&agents, &lines, 0.0, [0.0, 0.0]));
+            let after = seen(&scene(&agents, &lines, 0.9, [12.0, -30.0]));
             (before - after).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap()
         };
         let local = change(MapView::Local(3));

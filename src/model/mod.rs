@@ -39,6 +39,7 @@ pub use frame::PedestrianAxis;
 use frame::Present;
 use initializer::Initializer;
 use kinematics::Kinematics;
+use map_encoder::MapInput;
 pub use map_encoder::MapView;
 use schedule::Schedule;
 use serde::{Deserialize, Serialize};
@@ -222,14 +223,21 @@ impl ParkDiffusion {
     /// The contexts [b, a, dim] of the initializer and of the denoiser (the same tensor when
     /// shared).
     pub fn contexts(&self, b: &Batch) -> Result<(Tensor, Tensor)> {
-        let own = self.context.forward(b)?;
-        let denoiser = self.denoiser_context.as_ref().map(|c| c.forward(b)).transpose()?;
+        let map = self.map_input(b)?;
+        let own = self.context.forward(b, map.as_ref())?;
+        let denoiser = self.denoiser_context.as_ref().map(|c| c.forward(b, map.as_ref())).transpose()?;
         Ok((own.clone(), denoiser.unwrap_or(own)))
     }
 
     /// The denoiser's context [b, a, dim].
     pub fn denoiser_context(&self, b: &Batch) -> Result<Tensor> {
-        self.denoiser_context.as_ref().unwrap_or(&self.context).forward(b)
+        self.denoiser_context.as_ref().unwrap_or(&self.context).forward(b, self.map_input(b)?.as_ref())
+    }
+
+    /// The polylines of `b` as both context encoders' map encoders read them; `None` without one.
+    fn map_input(&self, b: &Batch) -> Result<Option<MapInput>> {
+        let a = &self.config.architecture;
+        a.components.map.then(|| MapInput::new(b, a.map_view)).transpose()
     }
 
     /// Whether training stage `stage` (1 or 2) updates the weight named `name`: stage 1 the
