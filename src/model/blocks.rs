@@ -1,13 +1,14 @@
 //! Building blocks shared by the model's parts: the layers with the way each starts, linear layers
 //! applied to any leading shape (as one 2-D matmul, which is what is fast on a CPU), a two-layer
-//! MLP, a layer norm with a backward pass, masked multi-head attention and a pre-norm transformer
-//! encoder layer (candle-nn has none).
+//! MLP, a layer norm with a backward pass, a pre-norm transformer encoder layer (candle-nn has
+//! none) and an exponential the compiler can vectorise.
 //!
 //! Every layer states its initialisation as a hint to the `VarBuilder`: matrices and kernels
 //! uniform in ±1/√fan-in, biases uniform in ±0.05, embeddings standard normal, layer norms 1 and 0.
 //! Training draws every weight from its hint with the run's seed (`train::init`).
 
-use candle_core::{D, Module, Result, Tensor};
+use super::attention::Attention;
+use candle_core::{Module, Result, Tensor};
 use candle_nn::{Conv1d, Conv1dConfig, Embedding, Init, VarBuilder};
 
 /// Uniform in ±1/√`fan_in` (the bound in f32, as the weights are).
@@ -67,6 +68,17 @@ impl Linear {
         Ok(Some(Linear { weight: laid_out.t()?, bias: Some(Tensor::cat(&bias, 0)?), laid_out: Some(laid_out) }))
     }
 
+    /// This layer then `next`, as one layer: x·W₁ᵀW₂ᵀ + (b₁W₂ᵀ + b₂), for laid-out layers (a
+    /// loaded checkpoint) that both have a bias, `None` otherwise.
+    pub fn then(&self, next: &Linear) -> Result<Option<Linear>> {
+        let (Some(w1), Some(b1), Some(w2), Some(b2)) = (&self.laid_out, &self.bias, &next.laid_out, &next.bias) else {
+            return Ok(None);
+        };
+        let laid_out = w1.matmul(w2)?;
+        let bias = (b1.unsqueeze(0)?.matmul(w2)?.squeeze(0)? + b2)?;
+        Ok(Some(Linear { weight: laid_out.t()?, bias: Some(bias), laid_out: Some(laid_out) }))
+    }
+
     /// The layer on inputs `start..start + len` alone, with the bias or without it.
     pub fn columns(&self, start: usize, len: usize, bias: bool) -> Result<Linear> {
         let laid_out = self.laid_out.as_ref().map(|w| w.narrow(0, start, len)).transpose()?;
@@ -96,6 +108,23 @@ pub fn tanh(x: &Tensor) -> Result<Tensor> {
     (candle_nn::ops::sigmoid(&(x * 2.0)?)? * 2.0)? - 1.0
 }
 
+/// eˣ as a polynomial the compiler can vectorise (the C library's expf is one call per value,
+/// most of the fused gates' time): x = k·ln 2 + r with |r| ≤ ln 2 / 2, eˣ = 2ᵏ · p(r), p the
+/// degree-6 Taylor polynomial (relative error below 3e-7, a few f32 roundings).
+pub(super) fn exp(x: f32) -> f32 {
+    // Adding 1.5·2²³ rounds to an integer in the low bits of the mantissa (no rounding
+    // instruction needed on baseline x86-64).
+    const SHIFTER: f32 = 12_582_912.0;
+    let x = x.clamp(-87.0, 88.0);
+    let shifted = x * std::f32::consts::LOG2_E + SHIFTER;
+    let k = shifted - SHIFTER;
+    // ln 2 in two parts (the first is 355/512, exact in few bits), so that k·ln 2 loses nothing.
+    let r = (x - k * 0.693_359_4) + k * 2.121_944_4e-4;
+    let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r / 720.0)))));
+    let two_k = (shifted.to_bits().wrapping_sub(SHIFTER.to_bits()).wrapping_add(127)) << 23;
+    f32::from_bits(two_k) * p
+}
+
 pub fn embedding(count: usize, dim: usize, vb: VarBuilder) -> Result<Embedding> {
     Ok(Embedding::new(vb.get_with_hints((count, dim), "weight", Init::Randn { mean: 0.0, stdev: 1.0 })?, dim))
 }
@@ -123,7 +152,16 @@ impl Mlp {
     }
 
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        apply(&self.second, &apply(&self.first, x)?.relu()?)
+        apply(&self.second, &self.hidden(x)?)
+    }
+
+    /// The hidden layer's output, ReLU(x·W₁ᵀ + b₁).
+    pub fn hidden(&self, x: &Tensor) -> Result<Tensor> {
+        apply(&self.first, x)?.relu()
+    }
+
+    pub fn second(&self) -> &Linear {
+        &self.second
     }
 }
 
@@ -145,87 +183,6 @@ impl LayerNorm {
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
         candle_nn::ops::layer_norm_slow(x, &self.weight, &self.bias, 1e-5)
     }
-}
-
-/// Multi-head attention of queries `x` [b, n, d] over keys and values `y` [b, m, d], where
-/// `mask` [b, m] (1 valid, 0 padding) hides keys. A query whose keys are all hidden gets zeros,
-/// so that an empty set of polylines or agents contributes nothing (and no NaN). A loaded
-/// checkpoint projects keys and values in one matmul (they read the same input).
-pub struct Attention {
-    q: Linear,
-    k: Linear,
-    v: Linear,
-    o: Linear,
-    kv: Option<Linear>,
-    heads: usize,
-}
-
-impl Attention {
-    pub fn new(dim: usize, heads: usize, vb: VarBuilder) -> Result<Attention> {
-        let (k, v) = (linear(dim, dim, vb.pp("k"))?, linear(dim, dim, vb.pp("v"))?);
-        Ok(Attention {
-            q: linear(dim, dim, vb.pp("q"))?,
-            kv: Linear::stacked(&[&k, &v])?,
-            k,
-            v,
-            o: linear(dim, dim, vb.pp("o"))?,
-            heads,
-        })
-    }
-
-    pub fn forward(&self, x: &Tensor, y: &Tensor, mask: &Tensor) -> Result<Tensor> {
-        let (b, n, d) = x.dims3()?;
-        let Some((keys, values)) = self.keys_values(y)? else { return x.zeros_like() };
-        let (m, h, dh) = (y.dim(1)?, self.heads, d / self.heads);
-        let q = apply(&self.q, x)?.reshape((b, n, h, dh))?.transpose(1, 2)?.contiguous()?;
-        let keys = keys.permute((0, 2, 3, 1))?.contiguous()?;
-        let values = values.transpose(1, 2)?.contiguous()?;
-        let scores = (q.matmul(&keys)? / (dh as f64).sqrt())?;
-        let weights = masked_softmax(&scores, &mask.reshape((b, 1, 1, m))?, 3)?;
-        let out = weights.matmul(&values)?.transpose(1, 2)?.reshape((b, n, d))?;
-        apply(&self.o, &out)
-    }
-
-    /// The same for one query per batch row, `x` [b, d] → [b, d]: products and sums instead of
-    /// a batch of b·h matmuls of one row each, which for an agent's own few polylines cost more
-    /// in calls than in arithmetic.
-    pub fn forward_one(&self, x: &Tensor, y: &Tensor, mask: &Tensor) -> Result<Tensor> {
-        let (b, d) = x.dims2()?;
-        let Some((keys, values)) = self.keys_values(y)? else { return x.zeros_like() };
-        let (m, h, dh) = (y.dim(1)?, self.heads, d / self.heads);
-        let q = apply(&self.q, x)?.reshape((b, 1, h, dh))?;
-        let scores = (keys.broadcast_mul(&q)?.sum(D::Minus1)? / (dh as f64).sqrt())?; // [b, m, h]
-        let weights = masked_softmax(&scores, &mask.reshape((b, m, 1))?, 1)?;
-        // The weighted sum over the keys as a sum over the last, contiguous axis: a sum over a
-        // middle one took twice as long.
-        let values = values.permute((0, 2, 3, 1))?.contiguous()?; // [b, h, dh, m]
-        let out = values.broadcast_mul(&weights.permute((0, 2, 1))?.unsqueeze(2)?)?.sum(D::Minus1)?;
-        apply(&self.o, &out.reshape((b, d))?)
-    }
-
-    /// Keys and values [b, m, h, dh] of `y` [b, m, d]; `None` when there are no keys.
-    fn keys_values(&self, y: &Tensor) -> Result<Option<(Tensor, Tensor)>> {
-        let (b, m, d) = y.dims3()?;
-        if m == 0 {
-            return Ok(None);
-        }
-        let (h, dh) = (self.heads, d / self.heads);
-        Ok(Some(match &self.kv {
-            Some(kv) => {
-                let both = apply(kv, y)?.reshape((b, m, 2, h, dh))?;
-                (both.narrow(2, 0, 1)?.squeeze(2)?, both.narrow(2, 1, 1)?.squeeze(2)?)
-            }
-            None => (apply(&self.k, y)?.reshape((b, m, h, dh))?, apply(&self.v, y)?.reshape((b, m, h, dh))?),
-        }))
-    }
-}
-
-/// Softmax of `scores` along `dim` over the keys that `keep` (1 valid, 0 hidden; broadcast to
-/// the scores) lets through; zeros where it lets none through.
-fn masked_softmax(scores: &Tensor, keep: &Tensor, dim: usize) -> Result<Tensor> {
-    let hidden = ((keep.ones_like()? - keep)? * -1e9)?;
-    let weights = candle_nn::ops::softmax(&scores.broadcast_add(&hidden)?, dim)?.broadcast_mul(keep)?;
-    weights.broadcast_div(&(weights.sum_keepdim(dim)? + 1e-9)?)
 }
 
 /// A pre-norm transformer encoder layer: self-attention, then a feed-forward network, each with
@@ -269,24 +226,6 @@ mod tests {
     use candle_nn::VarMap;
 
     #[test]
-    fn served_attention_with_its_keys_and_values_in_one_matmul_computes_what_training_does() {
-        let varmap = VarMap::new();
-        let trained = Attention::new(8, 2, VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).unwrap();
-        let served = Attention::new(8, 2, served(&varmap)).unwrap();
-        assert!(trained.kv.is_none() && served.kv.is_some(), "each attention must take its own path");
-        let x = Tensor::randn(0f32, 1.0, (2, 3, 8), &Device::Cpu).unwrap();
-        let y = Tensor::randn(0f32, 1.0, (2, 5, 8), &Device::Cpu).unwrap();
-        let mask = Tensor::new(&[[1f32, 1.0, 0.0, 1.0, 0.0], [0.0; 5]], &Device::Cpu).unwrap();
-        let (a, b) = (trained.forward(&x, &y, &mask).unwrap(), served.forward(&x, &y, &mask).unwrap());
-        let gap = (a - &b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
-        assert!(gap < 1e-6, "{gap}");
-        // The second sample sees no key: its queries attend to nothing, leaving the output
-        // layer's bias.
-        let rest = b.get(1).unwrap().broadcast_sub(served.o.bias().unwrap()).unwrap();
-        assert_eq!(rest.abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap(), 0.0);
-    }
-
-    #[test]
     fn stacked_layers_give_their_outputs_side_by_side_and_columns_their_share_of_the_input() {
         let varmap = VarMap::new();
         let training = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
@@ -308,5 +247,16 @@ mod tests {
         assert!(gap < 1e-6, "{gap}");
         // Variables do not stack: training keeps one matmul per layer.
         assert!(Linear::stacked(&[&trained, &b]).unwrap().is_none());
+    }
+
+    #[test]
+    fn the_vectorisable_exponential_is_the_exponential() {
+        for i in 0..=20_000 {
+            let x = -87.0 + 175.0 * i as f32 / 20_000.0;
+            let (got, want) = (exp(x), (x as f64).exp());
+            assert!(((got as f64 - want) / want).abs() < 3e-7, "exp({x}) = {got}, not {want}");
+        }
+        assert_eq!(exp(-1000.0), exp(-87.0));
+        assert!(exp(1000.0).is_finite() && exp(0.0) == 1.0);
     }
 }

@@ -1,7 +1,7 @@
 //! The GRU of the agent encoder's spatio-temporal branch (paper Sec. III-C), with PyTorch's gate
 //! layout and checkpoint names, that can hold its state over the steps an agent was not seen in.
 
-use super::blocks::{BIAS, Linear, apply, matrix, tanh};
+use super::blocks::{BIAS, Linear, apply, exp, matrix, tanh};
 use candle_core::{DType, Module, Result, Tensor};
 use candle_nn::VarBuilder;
 
@@ -54,23 +54,6 @@ impl Gru {
         }
         Ok(h)
     }
-}
-
-/// eˣ as a polynomial the compiler can vectorise (the C library's expf is one call per value,
-/// most of the fused gates' time): x = k·ln 2 + r with |r| ≤ ln 2 / 2, eˣ = 2ᵏ · p(r), p the
-/// degree-6 Taylor polynomial (relative error below 3e-7, a few f32 roundings).
-fn exp(x: f32) -> f32 {
-    // Adding 1.5·2²³ rounds to an integer in the low bits of the mantissa (no rounding
-    // instruction needed on baseline x86-64).
-    const SHIFTER: f32 = 12_582_912.0;
-    let x = x.clamp(-87.0, 88.0);
-    let shifted = x * std::f32::consts::LOG2_E + SHIFTER;
-    let k = shifted - SHIFTER;
-    // ln 2 in two parts (the first is 355/512, exact in few bits), so that k·ln 2 loses nothing.
-    let r = (x - k * 0.693_359_4) + k * 2.121_944_4e-4;
-    let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r / 720.0)))));
-    let two_k = (shifted.to_bits().wrapping_sub(SHIFTER.to_bits()).wrapping_add(127)) << 23;
-    f32::from_bits(two_k) * p
 }
 
 /// One GRU step's gates and state update in one pass over the rows, as [`Gru::last`] computes
@@ -151,16 +134,5 @@ mod tests {
         assert!(gap < 1e-6, "{gap}");
         // An agent never seen keeps the zero state.
         assert_eq!(b.get(2).unwrap().abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap(), 0.0);
-    }
-
-    #[test]
-    fn the_vectorisable_exponential_is_the_exponential() {
-        for i in 0..=20_000 {
-            let x = -87.0 + 175.0 * i as f32 / 20_000.0;
-            let (got, want) = (exp(x), (x as f64).exp());
-            assert!(((got as f64 - want) / want).abs() < 3e-7, "exp({x}) = {got}, not {want}");
-        }
-        assert_eq!(exp(-1000.0), exp(-87.0));
-        assert!(exp(1000.0).is_finite() && exp(0.0) == 1.0);
     }
 }

@@ -9,8 +9,9 @@
 //! agent its nearest polylines of each kind instead, seen from where it stands (x along its
 //! heading), with the same layers.
 
+use super::attention::Attention;
 use super::batch::Batch;
-use super::blocks::{Attention, Mlp};
+use super::blocks::{Linear, Mlp, apply};
 use candle_core::{Result, Tensor};
 use candle_nn::VarBuilder;
 use serde::{Deserialize, Serialize};
@@ -31,14 +32,40 @@ pub enum MapView {
 }
 
 pub struct MapEncoder {
-    soft: Mlp,
-    hard: Mlp,
-    to_soft: Attention,
-    to_hard: Attention,
+    soft: Polylines,
+    hard: Polylines,
 }
 
-/// The polylines as the map encoder reads them, [b, s, p·2] with masks [b, s]: the scene's, or
-/// (`per_agent`) each agent's own, [b·a, n, p·2]. Made once per batch, for both context encoders.
+/// One kind of polyline: its MLP (Eq. (3)) and the agents' attention to it (Eq. (4)). The MLP's
+/// output is read only as keys and values, both linear in it, so a loaded checkpoint folds its
+/// second layer into their projection: the polylines (with the local view, n per agent) pass
+/// one matmul fewer.
+struct Polylines {
+    mlp: Mlp,
+    attention: Attention,
+    folded: Option<Linear>,
+}
+
+impl Polylines {
+    fn new(points: usize, dim: usize, heads: usize, vb: &VarBuilder, kind: &str) -> Result<Polylines> {
+        let mlp = Mlp::new(points * 2, dim, dim, vb.pp(format!("{kind}_mlp")))?;
+        let attention = Attention::new(dim, heads, vb.pp(format!("{kind}_attention")))?;
+        let folded = attention.keys_values_after(mlp.second())?;
+        Ok(Polylines { mlp, attention, folded })
+    }
+
+    /// Keys and values [b, s, 2·dim] of `polylines` [b, s, p·2].
+    fn keys_values(&self, polylines: &Tensor) -> Result<Tensor> {
+        match &self.folded {
+            Some(layer) => apply(layer, &self.mlp.hidden(polylines)?),
+            None => self.attention.keys_values(&self.mlp.forward(polylines)?),
+        }
+    }
+}
+
+/// The polylines as the map encoder reads them (scaled to unit size), [b, s, p·2] with masks
+/// [b, s]: the scene's, or (`per_agent`) each agent's own, [b·a, n, p·2]. Made once per batch,
+/// for both context encoders.
 pub struct MapInput {
     soft: Tensor,
     soft_mask: Tensor,
@@ -49,47 +76,40 @@ pub struct MapInput {
 
 impl MapInput {
     pub fn new(batch: &Batch, view: MapView) -> Result<MapInput> {
-        Ok(match view {
-            MapView::Scene => MapInput {
-                soft: batch.soft.clone(),
-                soft_mask: batch.soft_mask.clone(),
-                hard: batch.hard.clone(),
-                hard_mask: batch.hard_mask.clone(),
-                per_agent: false,
-            },
+        let ((soft, soft_mask), (hard, hard_mask), per_agent) = match view {
+            MapView::Scene => {
+                ((batch.soft.clone(), batch.soft_mask.clone()), (batch.hard.clone(), batch.hard_mask.clone()), false)
+            }
             MapView::Local(n) => {
                 let pose = Pose::current(batch)?;
-                let (soft, soft_mask) = pose.nearest(&batch.soft, &batch.soft_mask, n)?;
-                let (hard, hard_mask) = pose.nearest(&batch.hard, &batch.hard_mask, n)?;
-                MapInput { soft, soft_mask, hard, hard_mask, per_agent: true }
+                (pose.nearest(&batch.soft, &batch.soft_mask, n)?, pose.nearest(&batch.hard, &batch.hard_mask, n)?, true)
             }
-        })
+        };
+        Ok(MapInput { soft: (soft * SCALE)?, soft_mask, hard: (hard * SCALE)?, hard_mask, per_agent })
     }
 }
 
 impl MapEncoder {
     pub fn new(points: usize, dim: usize, heads: usize, vb: VarBuilder) -> Result<MapEncoder> {
         Ok(MapEncoder {
-            soft: Mlp::new(points * 2, dim, dim, vb.pp("soft_mlp"))?,
-            hard: Mlp::new(points * 2, dim, dim, vb.pp("hard_mlp"))?,
-            to_soft: Attention::new(dim, heads, vb.pp("soft_attention"))?,
-            to_hard: Attention::new(dim, heads, vb.pp("hard_attention"))?,
+            soft: Polylines::new(points, dim, heads, &vb, "soft")?,
+            hard: Polylines::new(points, dim, heads, &vb, "hard")?,
         })
     }
 
     /// `agents` [b, a, dim] with the polylines of `map` → [b, a, dim].
     pub fn forward(&self, agents: &Tensor, map: &MapInput) -> Result<Tensor> {
-        let soft = self.soft.forward(&(&map.soft * SCALE)?)?;
-        let hard = self.hard.forward(&(&map.hard * SCALE)?)?;
+        let soft = self.soft.keys_values(&map.soft)?;
+        let hard = self.hard.keys_values(&map.hard)?;
         if !map.per_agent {
-            let with_soft = (agents + self.to_soft.forward(agents, &soft, &map.soft_mask)?)?;
-            return &with_soft + self.to_hard.forward(&with_soft, &hard, &map.hard_mask)?;
+            let with_soft = (agents + self.soft.attention.attend(agents, &soft, &map.soft_mask)?)?;
+            return &with_soft + self.hard.attention.attend(&with_soft, &hard, &map.hard_mask)?;
         }
         // One query per agent over its own polylines.
         let (b, a, dim) = agents.dims3()?;
         let agents = agents.reshape((b * a, dim))?;
-        let with_soft = (&agents + self.to_soft.forward_one(&agents, &soft, &map.soft_mask)?)?;
-        (&with_soft + self.to_hard.forward_one(&with_soft, &hard, &map.hard_mask)?)?.reshape((b, a, dim))
+        let with_soft = (&agents + self.soft.attention.attend_one(&agents, &soft, &map.soft_mask)?)?;
+        (&with_soft + self.hard.attention.attend_one(&with_soft, &hard, &map.hard_mask)?)?.reshape((b, a, dim))
     }
 }
 

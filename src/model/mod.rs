@@ -15,6 +15,7 @@
 //! in [`gru`].
 
 pub mod agent_encoder;
+pub mod attention;
 pub mod batch;
 pub mod blocks;
 pub mod context;
