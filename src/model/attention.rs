@@ -65,21 +65,26 @@ impl Attention {
     }
 
     /// The same for one query per batch row, `x` [b, d] → [b, d], as the map encoder's local
-    /// view asks it (an agent over its own few polylines). Where nothing tracks gradients (a
-    /// loaded checkpoint) one pass over the rows ([`OneQuery`]); else products and sums over the
-    /// last axis rather than a batch of b·h matmuls of one row each, which cost more in calls
-    /// than in arithmetic.
+    /// view asks it (an agent over its own few polylines): on the CPU one pass over the rows
+    /// ([`OneQuery`], with its backward pass), elsewhere [`Attention::attend_one_with_ops`].
     pub fn attend_one(&self, x: &Tensor, kv: &Tensor, mask: &Tensor) -> Result<Tensor> {
-        let (b, d) = x.dims2()?;
-        let q = apply(&self.q, x)?;
-        let tracked = q.track_op() || kv.track_op() || mask.track_op();
-        if !tracked && x.device().is_cpu() && x.dtype() == DType::F32 {
-            let out = q.apply_op3_no_bwd(&kv.contiguous()?, &mask.contiguous()?, &OneQuery { heads: self.heads })?;
-            return apply(&self.o, &out);
+        if kv.dim(1)? == 0 {
+            return x.zeros_like();
         }
+        if !(x.device().is_cpu() && x.dtype() == DType::F32) {
+            return self.attend_one_with_ops(x, kv, mask);
+        }
+        let q = apply(&self.q, x)?;
+        apply(&self.o, &q.apply_op3(&kv.contiguous()?, &mask.contiguous()?, OneQuery { heads: self.heads })?)
+    }
+
+    /// [`Attention::attend_one`] as tensor ops: products and sums over the last axis rather than
+    /// a batch of b·h matmuls of one row each, which cost more in calls than in arithmetic.
+    fn attend_one_with_ops(&self, x: &Tensor, kv: &Tensor, mask: &Tensor) -> Result<Tensor> {
+        let (b, d) = x.dims2()?;
         let Some((keys, values)) = self.split(kv)? else { return x.zeros_like() };
         let (m, h, dh) = (kv.dim(1)?, self.heads, d / self.heads);
-        let q = q.reshape((b, 1, h, dh))?;
+        let q = apply(&self.q, x)?.reshape((b, 1, h, dh))?;
         let scores = (keys.broadcast_mul(&q)?.sum(D::Minus1)? / (dh as f64).sqrt())?; // [b, m, h]
         let weights = masked_softmax(&scores, &mask.reshape((b, m, 1))?, 1)?;
         // The weighted sum over the keys as a sum over the last, contiguous axis: a sum over a
@@ -110,10 +115,49 @@ fn masked_softmax(scores: &Tensor, keep: &Tensor, dim: usize) -> Result<Tensor> 
 }
 
 /// [`Attention::attend_one`] before its output layer in one pass over the rows: queries [b, d],
-/// keys and values [b, m, 2d] (keys first), mask [b, m] → [b, d]. The softmax over the kept keys
-/// only, and zeros where none is kept, as [`masked_softmax`] gives them. No backward pass.
+/// keys and values [b, m, 2d] (keys first), mask [b, m] → [b, d]. The softmax runs over the kept
+/// keys only, and a row that keeps none gets zeros, as [`masked_softmax`] gives them.
 struct OneQuery {
     heads: usize,
+}
+
+impl OneQuery {
+    /// For each row and head (its offset in d) that keeps a key: `each(row, head, weights)`
+    /// with the softmax weights over the row's m keys (0 for those hidden).
+    fn weights(&self, q: &[f32], kv: &[f32], mask: &[f32], d: usize, mut each: impl FnMut(usize, usize, &[f32])) {
+        let b = q.len() / d;
+        let (m, dh) = (mask.len() / b.max(1), d / self.heads);
+        let scale = 1.0 / (dh as f32).sqrt();
+        let mut weights = vec![0f32; m];
+        for row in 0..b {
+            for head in (0..d).step_by(dh) {
+                let query = &q[row * d + head..][..dh];
+                let mut top = f32::NEG_INFINITY;
+                for (j, w) in weights.iter_mut().enumerate() {
+                    let key = &kv[(row * m + j) * 2 * d + head..][..dh];
+                    let kept = mask[row * m + j] > 0.0;
+                    *w = if kept { scale * query.iter().zip(key).map(|(a, b)| a * b).sum::<f32>() } else { f32::NEG_INFINITY };
+                    top = top.max(*w);
+                }
+                if top == f32::NEG_INFINITY {
+                    continue;
+                }
+                let mut total = 0.0;
+                for w in weights.iter_mut() {
+                    *w = if *w == f32::NEG_INFINITY { 0.0 } else { exp(*w - top) };
+                    total += *w;
+                }
+                weights.iter_mut().for_each(|w| *w /= total);
+                each(row, head, &weights);
+            }
+        }
+    }
+}
+
+fn contiguous<'s>(s: &'s CpuStorage, l: &Layout) -> Result<&'s [f32]> {
+    let (start, end) =
+        l.contiguous_offsets().ok_or_else(|| candle_core::Error::Msg("one-query-attention: strided input".into()))?;
+    Ok(&s.as_slice::<f32>()?[start..end])
 }
 
 impl candle_core::CustomOp3 for OneQuery {
@@ -130,47 +174,56 @@ impl candle_core::CustomOp3 for OneQuery {
         mask: &CpuStorage,
         mask_layout: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        fn slice<'s>(s: &'s CpuStorage, l: &Layout) -> Result<&'s [f32]> {
-            let (start, end) =
-                l.contiguous_offsets().ok_or_else(|| candle_core::Error::Msg("one-query-attention: strided input".into()))?;
-            Ok(&s.as_slice::<f32>()?[start..end])
-        }
         let (b, d) = q_layout.shape().dims2()?;
         let m = kv_layout.shape().dims3()?.1;
-        let (q, kv, mask) = (slice(q, q_layout)?, slice(kv, kv_layout)?, slice(mask, mask_layout)?);
+        let kv = contiguous(kv, kv_layout)?;
+        let mut out = vec![0f32; b * d];
+        let dh = d / self.heads;
+        self.weights(contiguous(q, q_layout)?, kv, contiguous(mask, mask_layout)?, d, |row, head, weights| {
+            let target = &mut out[row * d + head..][..dh];
+            for (j, w) in weights.iter().enumerate() {
+                let value = &kv[(row * m + j) * 2 * d + d + head..][..dh];
+                target.iter_mut().zip(value).for_each(|(t, v)| *t += w * v);
+            }
+        });
+        Ok((CpuStorage::F32(out), Shape::from((b, d))))
+    }
+
+    /// With s the scaled scores and w their softmax: ∂v_j = w_j·g, ∂s_j = w_j (g·v_j − Σ_l w_l g·v_l),
+    /// ∂q = scale Σ_j ∂s_j k_j, ∂k_j = scale ∂s_j q. The mask gets none.
+    fn bwd(
+        &self,
+        q: &Tensor,
+        kv: &Tensor,
+        mask: &Tensor,
+        _out: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let (b, d) = q.dims2()?;
+        let m = kv.dim(1)?;
         let dh = d / self.heads;
         let scale = 1.0 / (dh as f32).sqrt();
-        let mut out = vec![0f32; b * d];
-        let mut weights = vec![0f32; m];
-        for row in 0..b {
-            let keys_of = |j: usize| &kv[(row * m + j) * 2 * d..][..2 * d];
-            for head in (0..d).step_by(dh) {
-                let query = &q[row * d + head..][..dh];
-                let mut top = f32::NEG_INFINITY;
-                for (j, w) in weights.iter_mut().enumerate() {
-                    let kept = mask[row * m + j] > 0.0;
-                    let key = &keys_of(j)[head..][..dh];
-                    *w = if kept { scale * query.iter().zip(key).map(|(a, b)| a * b).sum::<f32>() } else { f32::NEG_INFINITY };
-                    top = top.max(*w);
-                }
-                if top == f32::NEG_INFINITY {
-                    continue;
-                }
-                let mut total = 0.0;
-                for w in weights.iter_mut() {
-                    *w = exp(*w - top) * f32::from(*w > f32::NEG_INFINITY);
-                    total += *w;
-                }
-                let target = &mut out[row * d + head..][..dh];
-                for (j, w) in weights.iter().enumerate() {
-                    let value = &keys_of(j)[d + head..][..dh];
-                    for (t, v) in target.iter_mut().zip(value) {
-                        *t += w / total * v;
-                    }
-                }
+        let host = |t: &Tensor| t.flatten_all()?.to_vec1::<f32>();
+        let (qs, kvs, g) = (host(q)?, host(kv)?, host(grad)?);
+        let (mut dq, mut dkv) = (vec![0f32; b * d], vec![0f32; b * m * 2 * d]);
+        let mut dw = vec![0f32; m];
+        self.weights(&qs, &kvs, &host(mask)?, d, |row, head, weights| {
+            let g = &g[row * d + head..][..dh];
+            let at = |j: usize, part: usize| (row * m + j) * 2 * d + part * d + head;
+            for (j, w) in weights.iter().enumerate() {
+                dw[j] = g.iter().zip(&kvs[at(j, 1)..][..dh]).map(|(a, v)| a * v).sum();
+                dkv[at(j, 1)..][..dh].iter_mut().zip(g).for_each(|(t, a)| *t += w * a);
             }
-        }
-        Ok((CpuStorage::F32(out), Shape::from((b, d))))
+            let mean: f32 = weights.iter().zip(&dw).map(|(w, x)| w * x).sum();
+            let query = &qs[row * d + head..][..dh];
+            for (j, w) in weights.iter().enumerate() {
+                let ds = scale * w * (dw[j] - mean);
+                dq[row * d + head..][..dh].iter_mut().zip(&kvs[at(j, 0)..][..dh]).for_each(|(t, k)| *t += ds * k);
+                dkv[at(j, 0)..][..dh].iter_mut().zip(query).for_each(|(t, x)| *t += ds * x);
+            }
+        });
+        let device = q.device();
+        Ok((Some(Tensor::from_vec(dq, (b, d), device)?), Some(Tensor::from_vec(dkv, (b, m, 2 * d), device)?), None))
     }
 }
 
@@ -197,5 +250,41 @@ mod tests {
         // layer's bias.
         let rest = b.get(1).unwrap().broadcast_sub(served.o.bias().unwrap()).unwrap();
         assert_eq!(rest.abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap(), 0.0);
+    }
+
+    #[test]
+    fn one_query_in_one_pass_computes_what_the_tensor_ops_do_forward_and_backward() {
+        let varmap = VarMap::new();
+        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+        let attention = Attention::new(8, 2, vb.pp("attention")).unwrap();
+        let x = vb.get_with_hints((3, 8), "x", candle_nn::Init::Randn { mean: 0.0, stdev: 1.0 }).unwrap();
+        let kv = vb.get_with_hints((3, 4, 16), "kv", candle_nn::Init::Randn { mean: 0.0, stdev: 1.0 }).unwrap();
+        // A row with keys hidden, one with all kept and one with none.
+        let mask = Tensor::new(&[[1f32, 0.0, 1.0, 1.0], [1.0; 4], [0.0; 4]], &Device::Cpu).unwrap();
+        let probe = Tensor::randn(0f32, 1.0, (3, 8), &Device::Cpu).unwrap();
+        let run = |fused: bool| {
+            let out = if fused { attention.attend_one(&x, &kv, &mask) } else { attention.attend_one_with_ops(&x, &kv, &mask) };
+            let out = out.unwrap();
+            let grads = (&out * &probe).unwrap().sum_all().unwrap().backward().unwrap();
+            // Keys and values come in ready-made: the k and v layers take no part.
+            let data = varmap.data().lock().unwrap();
+            let used = data.iter().filter(|(name, _)| !name.contains(".k.") && !name.contains(".v."));
+            let grads: Vec<Tensor> =
+                used.map(|(name, v)| grads.get(v).unwrap_or_else(|| panic!("{name} gets no gradient")).clone()).collect();
+            (out, grads)
+        };
+        let ((fused, fused_grads), (ops, ops_grads)) = (run(true), run(false));
+        let gap = |a: &Tensor, b: &Tensor| (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+        assert!(gap(&fused, &ops) < 1e-5, "outputs differ by {}", gap(&fused, &ops));
+        assert_eq!(fused_grads.len(), ops_grads.len());
+        for (a, b) in fused_grads.iter().zip(&ops_grads) {
+            assert!(gap(a, b) < 1e-5, "gradients differ by {}", gap(a, b));
+        }
+        // The row that keeps no key is the output layer's bias alone.
+        let rest = fused.get(2).unwrap().broadcast_sub(attention.o.bias().unwrap()).unwrap();
+        assert_eq!(rest.abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap(), 0.0);
+        // No polylines at all: nothing added.
+        let none = attention.attend_one(&x, &kv.narrow(1, 0, 0).unwrap(), &mask.narrow(1, 0, 0).unwrap()).unwrap();
+        assert_eq!(none.abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap(), 0.0);
     }
 }
