@@ -111,6 +111,7 @@ pub fn tanh(x: &Tensor) -> Result<Tensor> {
 /// eˣ as a polynomial the compiler can vectorise (the C library's expf is one call per value,
 /// most of the fused gates' time): x = k·ln 2 + r with |r| ≤ ln 2 / 2, eˣ = 2ᵏ · p(r), p the
 /// degree-6 Taylor polynomial (relative error below 3e-7, a few f32 roundings).
+#[inline]
 pub(super) fn exp(x: f32) -> f32 {
     // Adding 1.5·2²³ rounds to an integer in the low bits of the mantissa (no rounding
     // instruction needed on baseline x86-64).
