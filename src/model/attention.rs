@@ -2,7 +2,7 @@
 //! attention to polylines, paper Sec. III-C, Eq. (4)), with a one-query form for an agent over
 //! its own polylines.
 
-use super::blocks::{Linear, apply, exp, linear};
+use super::blocks::{Linear, apply, contiguous_f32, exp, linear};
 use candle_core::{CpuStorage, D, DType, Layout, Result, Shape, Tensor};
 use candle_nn::VarBuilder;
 
@@ -154,12 +154,6 @@ impl OneQuery {
     }
 }
 
-fn contiguous<'s>(s: &'s CpuStorage, l: &Layout) -> Result<&'s [f32]> {
-    let (start, end) =
-        l.contiguous_offsets().ok_or_else(|| candle_core::Error::Msg("one-query-attention: strided input".into()))?;
-    Ok(&s.as_slice::<f32>()?[start..end])
-}
-
 impl candle_core::CustomOp3 for OneQuery {
     fn name(&self) -> &'static str {
         "one-query-attention"
@@ -176,6 +170,7 @@ impl candle_core::CustomOp3 for OneQuery {
     ) -> Result<(CpuStorage, Shape)> {
         let (b, d) = q_layout.shape().dims2()?;
         let m = kv_layout.shape().dims3()?.1;
+        let contiguous = |s, l| contiguous_f32(self.name(), s, l);
         let kv = contiguous(kv, kv_layout)?;
         let mut out = vec![0f32; b * d];
         let dh = d / self.heads;

@@ -8,7 +8,7 @@
 //! Training draws every weight from its hint with the run's seed (`train::init`).
 
 use super::attention::Attention;
-use candle_core::{Module, Result, Tensor};
+use candle_core::{CpuStorage, Layout, Module, Result, Tensor};
 use candle_nn::{Conv1d, Conv1dConfig, Embedding, Init, VarBuilder};
 
 /// Uniform in ±1/√`fan_in` (the bound in f32, as the weights are).
@@ -124,6 +124,13 @@ pub(super) fn exp(x: f32) -> f32 {
     let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r / 720.0)))));
     let two_k = (shifted.to_bits().wrapping_sub(SHIFTER.to_bits()).wrapping_add(127)) << 23;
     f32::from_bits(two_k) * p
+}
+
+/// The f32 values of a custom op's input `s` laid out as `l`; an error naming `op` where the
+/// input is strided (the ops read their inputs as plain rows).
+pub(super) fn contiguous_f32<'s>(op: &str, s: &'s CpuStorage, l: &Layout) -> Result<&'s [f32]> {
+    let (start, end) = l.contiguous_offsets().ok_or_else(|| candle_core::Error::Msg(format!("{op}: strided input")))?;
+    Ok(&s.as_slice::<f32>()?[start..end])
 }
 
 pub fn embedding(count: usize, dim: usize, vb: VarBuilder) -> Result<Embedding> {

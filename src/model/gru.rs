@@ -1,7 +1,7 @@
 //! The GRU of the agent encoder's spatio-temporal branch (paper Sec. III-C), with PyTorch's gate
 //! layout and checkpoint names, that can hold its state over the steps an agent was not seen in.
 
-use super::blocks::{BIAS, Linear, apply, exp, matrix, tanh};
+use super::blocks::{BIAS, Linear, apply, contiguous_f32, exp, matrix, tanh};
 use candle_core::{DType, Module, Result, Tensor};
 use candle_nn::VarBuilder;
 
@@ -82,15 +82,11 @@ impl candle_core::CustomOp3 for Gates<'_> {
         state: &candle_core::CpuStorage,
         state_layout: &candle_core::Layout,
     ) -> Result<(candle_core::CpuStorage, candle_core::Shape)> {
-        fn slice<'s>(s: &'s candle_core::CpuStorage, l: &candle_core::Layout) -> Result<&'s [f32]> {
-            let (start, end) =
-                l.contiguous_offsets().ok_or_else(|| candle_core::Error::Msg("gru-gates: strided input".into()))?;
-            Ok(&s.as_slice::<f32>()?[start..end])
-        }
         /// The reset, update and candidate parts of a row's 3·w values.
         fn thirds(s: &[f32], w: usize) -> [&[f32]; 3] {
             [&s[..w], &s[w..2 * w], &s[2 * w..3 * w]]
         }
+        let slice = |s, l| contiguous_f32(self.name(), s, l);
         let (inputs, projected, state) =
             (slice(inputs, inputs_layout)?, slice(projected, projected_layout)?, slice(state, state_layout)?);
         let (w, t) = (self.width, self.steps);
