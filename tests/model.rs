@@ -210,6 +210,68 @@ fn every_weight_learns(set: &SampleSet, varmap: &VarMap, m: &ParkDiffusion) {
     assert!(missing.is_empty(), "no gradient reaches: {missing:?}");
 }
 
+const SEED: u64 = 11;
+
+/// Each weight's gradient, as backpropagation gives it, against the loss's change along it:
+/// (L(θ + εĝ) − L(θ − εĝ)) / 2ε must be ‖g‖ for ĝ = g/‖g‖. Catches a backward pass that computes
+/// a wrong gradient (candle's conv1d did for its kernel), which the test above cannot see.
+#[test]
+fn every_gradient_matches_the_change_of_the_loss_along_it() {
+    let set = samples_of(9);
+    let crowded: Vec<usize> = (0..set.samples.len()).filter(|&i| set.samples[i].agents.len() >= 3).take(3).collect();
+    let b = batch(&set, &crowded, 64, 48);
+    let n = b.agent_mask.elem_count();
+    let t: Vec<usize> = (0..n).map(|i| (7 * i) % 100).collect();
+    // Seeded weights and noise: the same test, kinks of the loss included, on every run.
+    let values: Vec<f32> = (0..n * 20).map(|i| ((i * 7919) % 2000) as f32 / 1000.0 - 1.0).collect();
+    let noise = Tensor::from_vec(values, (n, 20), &Device::Cpu).unwrap();
+    for view in [MapView::Scene, MapView::Local(4)] {
+        let mut cfg = tiny(&set);
+        cfg.architecture.map_view = view;
+        let varmap = VarMap::new();
+        let (vb, hints) = parkdiffusion::train::init::builder(&varmap, &Device::Cpu);
+        let m = ParkDiffusion::new(cfg, vb).unwrap();
+        parkdiffusion::train::init::reseed(&varmap, &hints, SEED).unwrap();
+        let stages: [&dyn Fn() -> Tensor; 2] =
+            [&|| m.denoising_loss(&b, &t, &noise).unwrap(), &|| m.proposal_loss(&b, &LossWeights::default()).unwrap()];
+        let named: Vec<(String, Var)> = varmap.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+        let (mut wrong, mut checked) = (Vec::new(), 0);
+        for (stage, loss) in stages.iter().enumerate() {
+            let grads = loss().backward().unwrap();
+            for (name, var) in &named {
+                let Some(g) = grads.get(var.as_tensor()) else { continue };
+                let norm = g.sqr().unwrap().sum_all().unwrap().sqrt().unwrap().to_scalar::<f32>().unwrap() as f64;
+                if norm < 1e-3 {
+                    continue;
+                }
+                // A step along ĝ that moves the loss by about 0.1 %, and the weights by at most
+                // 0.003: short enough for the loss to be nearly linear over it. Where f32 rounding
+                // of the loss (≈ 1e-7·|L|), magnified by the division by the step, could pass
+                // for 2 % of the gradient, the weight cannot be checked this way.
+                let level = loss().to_scalar::<f32>().unwrap().abs().max(1e-3) as f64;
+                let step = (1e-3 * level / norm).min(3e-3);
+                let rounding = 20.0 * level * f32::EPSILON as f64 / (2.0 * step);
+                if rounding > 0.02 * norm {
+                    continue;
+                }
+                let original = var.as_tensor().copy().unwrap();
+                let along = |sign: f64| {
+                    var.set(&(&original + (g * (sign * step / norm)).unwrap()).unwrap()).unwrap();
+                    loss().to_scalar::<f32>().unwrap() as f64
+                };
+                let change = (along(1.0) - along(-1.0)) / (2.0 * step);
+                var.set(&original).unwrap();
+                checked += 1;
+                if (change - norm).abs() > 0.05 * norm + rounding {
+                    wrong.push(format!("stage {}: {name} ({view:?}): ‖g‖ {norm:.4}, the loss changes by {change:.4}", stage + 1));
+                }
+            }
+        }
+        assert!(wrong.is_empty(), "gradients off:\n{}", wrong.join("\n"));
+        assert!(2 * checked > named.len(), "only {checked} gradients could be checked ({view:?})");
+    }
+}
+
 #[test]
 fn save_then_load_keeps_every_weight_and_the_outputs() {
     let set = samples();

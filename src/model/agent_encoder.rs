@@ -1,14 +1,14 @@
 //! The agent encoder (paper Sec. III-C, "Agent Encoder"): each agent's history, projected by a
 //! linear layer and refined by transformer encoder layers (two in the paper) attending across the agents of the
 //! sample (masked, so that agents interact and padding does not), with a residual; beside it a
-//! spatio-temporal branch, a Conv1d over the steps followed by a GRU that skips the steps an
+//! spatio-temporal branch, a convolution over the steps followed by a GRU that skips the steps an
 //! agent was not seen in. The two are concatenated and projected to the model width: e_a.
 
-use super::blocks::{EncoderLayer, Linear, apply, conv1d, linear};
+use super::blocks::{EncoderLayer, Linear, StepConv, apply, linear};
 use super::gru::Gru;
 use crate::sample::FEATURES;
-use candle_core::{Module, Result, Tensor};
-use candle_nn::{Conv1d, Conv1dConfig, VarBuilder};
+use candle_core::{Result, Tensor};
+use candle_nn::VarBuilder;
 
 /// Per-feature scales that bring metres, radians and m/s to unit size: (x, y, h, v, a_x, a_y) and
 /// the same relative to the ego.
@@ -37,7 +37,7 @@ fn derived(masked: &Tensor) -> Result<Tensor> {
 pub struct AgentEncoder {
     project: Linear,
     layers: Vec<EncoderLayer>,
-    conv: Conv1d,
+    conv: StepConv,
     gru: Gru,
     out: Linear,
     scale: Tensor,
@@ -50,7 +50,7 @@ impl AgentEncoder {
         Ok(AgentEncoder {
             project: linear(history * INPUT, dim, vb.pp("project"))?,
             layers,
-            conv: conv1d(INPUT, dim, 3, Conv1dConfig { padding: 1, ..Default::default() }, vb.pp("conv"))?,
+            conv: StepConv::new(INPUT, dim, 3, vb.pp("conv"))?,
             gru: Gru::new(dim, dim, vb.pp("gru"))?,
             out: linear(2 * dim, dim, vb.pp("out"))?,
             scale: Tensor::new(&SCALE, vb.device())?,
@@ -73,18 +73,17 @@ impl AgentEncoder {
             refined = layer.forward(&refined, agent_mask)?;
         }
         let social = (projected + refined)?;
-        let steps = x.reshape((b * a, t, INPUT))?.transpose(1, 2)?.contiguous()?;
-        let last = self.temporal(&steps, &step_mask.reshape((b * a, t))?)?.reshape((b, a, ()))?;
+        let last = self.temporal(&x.reshape((b * a, t, INPUT))?, &step_mask.reshape((b * a, t))?)?.reshape((b, a, ()))?;
         apply(&self.out, &Tensor::cat(&[&social, &last], 2)?)
     }
 
-    /// The spatio-temporal branch: `steps` [n, F + 1, t] through the Conv1d, then the GRU over the
+    /// The spatio-temporal branch: `steps` [n, t, INPUT] through the convolution, then the GRU over the
     /// observed steps (`observed` [n, t], 1 or 0) → [n, dim].
     fn temporal(&self, steps: &Tensor, observed: &Tensor) -> Result<Tensor> {
         let local = self.conv.forward(steps)?.relu()?;
         // A padded step leaves the state as it was: the GRU reads the observed steps only, so an
         // agent seen for 3 steps is summed up as if its history were 3 steps long.
-        self.gru.last(&local.transpose(1, 2)?, observed)
+        self.gru.last(&local, observed)
     }
 }
 
@@ -119,12 +118,12 @@ mod tests {
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
         let encoder = AgentEncoder::new(5, 8, 2, 1, vb.clone()).unwrap();
-        let steps = Tensor::randn(0f32, 1.0, (1, INPUT, 5), &Device::Cpu).unwrap();
+        let steps = Tensor::randn(0f32, 1.0, (1, 5, INPUT), &Device::Cpu).unwrap();
         let observed = Tensor::new(&[[0f32, 0.0, 1.0, 1.0, 1.0]], &Device::Cpu).unwrap();
         let held = encoder.temporal(&steps, &observed).unwrap();
         // The same GRU run over the three observed steps alone.
         let local = encoder.conv.forward(&steps).unwrap().relu().unwrap();
-        let seen = local.narrow(2, 2, 3).unwrap().transpose(1, 2).unwrap().contiguous().unwrap();
+        let seen = local.narrow(1, 2, 3).unwrap().contiguous().unwrap();
         // candle-nn's GRU over the same weights (the names are PyTorch's in both).
         let reference = candle_nn::rnn::gru(8, 8, Default::default(), vb.pp("gru")).unwrap();
         let alone = reference.seq(&seen).unwrap().last().unwrap().h().clone();

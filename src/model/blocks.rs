@@ -1,6 +1,6 @@
 //! Building blocks shared by the model's parts: the layers with the way each starts, linear layers
 //! applied to any leading shape (as one 2-D matmul, which is what is fast on a CPU), a two-layer
-//! MLP, a layer norm with a backward pass, a pre-norm transformer encoder layer (candle-nn has
+//! MLP, a convolution over steps, a layer norm with a backward pass, a pre-norm transformer encoder layer (candle-nn has
 //! none) and an exponential the compiler can vectorise.
 //!
 //! Every layer states its initialisation as a hint to the `VarBuilder`: matrices and kernels
@@ -9,7 +9,7 @@
 
 use super::attention::Attention;
 use candle_core::{CpuStorage, Layout, Module, Result, Tensor};
-use candle_nn::{Conv1d, Conv1dConfig, Embedding, Init, VarBuilder};
+use candle_nn::{Embedding, Init, VarBuilder};
 
 /// Uniform in ±1/√`fan_in` (the bound in f32, as the weights are).
 pub(super) fn matrix(fan_in: usize) -> Init {
@@ -97,9 +97,32 @@ impl Module for Linear {
     }
 }
 
-pub fn conv1d(input: usize, output: usize, kernel: usize, cfg: Conv1dConfig, vb: VarBuilder) -> Result<Conv1d> {
-    let weight = vb.get_with_hints((output, input, kernel), "weight", matrix(input * kernel))?;
-    Ok(Conv1d::new(weight, Some(vb.get_with_hints(output, "bias", BIAS)?), cfg))
+/// A 1-D convolution over the steps of a sequence, zero-padded to keep its length, as a linear
+/// layer over each step's window (PyTorch's `Conv1d` names and layout: weight [out, in, kernel],
+/// bias [out]). Not candle's conv1d: on the CPU it misreads strided inputs, and its backward pass
+/// hands it transposed ones, so the kernel's gradient comes out wrong; here it is a matmul's.
+pub struct StepConv {
+    layer: Linear,
+    kernel: usize,
+}
+
+impl StepConv {
+    /// An odd `kernel` wide: step s sees steps s − kernel/2 ..= s + kernel/2.
+    pub fn new(input: usize, output: usize, kernel: usize, vb: VarBuilder) -> Result<StepConv> {
+        let weight = vb.get_with_hints((output, input, kernel), "weight", matrix(input * kernel))?;
+        let layer = Linear::new(weight.reshape((output, input * kernel))?, Some(vb.get_with_hints(output, "bias", BIAS)?))?;
+        Ok(StepConv { layer, kernel })
+    }
+
+    /// `x` [n, t, in] → [n, t, out].
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let (n, t, input) = x.dims3()?;
+        let half = self.kernel / 2;
+        let padded = x.pad_with_zeros(1, half, half)?;
+        let windows = (0..self.kernel).map(|k| padded.narrow(1, k, t)).collect::<Result<Vec<_>>>()?;
+        // [n, t, in, kernel]: the weight's columns are input-major.
+        apply(&self.layer, &Tensor::stack(&windows, 3)?.reshape((n, t, input * self.kernel))?)
+    }
 }
 
 /// tanh x = 2σ(2x) − 1: candle's tanh calls the C library's, a few times slower than its
@@ -266,5 +289,37 @@ mod tests {
         }
         assert_eq!(exp(-1000.0), exp(-87.0));
         assert!(exp(1000.0).is_finite() && exp(0.0) == 1.0);
+    }
+
+    #[test]
+    fn the_step_convolution_and_its_kernel_gradient_are_those_computed_by_hand() {
+        let varmap = VarMap::new();
+        let conv = StepConv::new(2, 3, 3, VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).unwrap();
+        let (n, t) = (4, 5);
+        let x = Tensor::randn(0f32, 1.0, (n, t, 2), &Device::Cpu).unwrap();
+        let r = Tensor::randn(0f32, 1.0, (n, t, 3), &Device::Cpu).unwrap();
+        let y = conv.forward(&x).unwrap();
+        let grads = (&y * &r).unwrap().sum_all().unwrap().backward().unwrap();
+        let weight = varmap.get((3, 2, 3), "weight", Init::Const(0.0), DType::F32, &Device::Cpu).unwrap();
+        let bias = varmap.get(3, "bias", Init::Const(0.0), DType::F32, &Device::Cpu).unwrap();
+        let got: Vec<f32> = grads.get(&weight).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+        let [x, y, r, w, b]: [Vec<f32>; 5] = [&x, &y, &r, &weight, &bias].map(|v| v.flatten_all().unwrap().to_vec1().unwrap());
+        // x at step s of row i, input c (zero beyond the ends).
+        let at = |i: usize, s: isize, c: usize| if (0..t as isize).contains(&s) { x[(i * t + s as usize) * 2 + c] } else { 0.0 };
+        for (o, i, s) in (0..3).flat_map(|o| (0..n).flat_map(move |i| (0..t).map(move |s| (o, i, s)))) {
+            let want = b[o]
+                + (0..2)
+                    .flat_map(|c| (0..3).map(move |k| (c, k)))
+                    .map(|(c, k)| w[(o * 2 + c) * 3 + k] * at(i, s as isize + k as isize - 1, c))
+                    .sum::<f32>();
+            assert!((y[(i * t + s) * 3 + o] - want).abs() < 1e-5);
+        }
+        for (o, c, k) in (0..3).flat_map(|o| (0..2).flat_map(move |c| (0..3).map(move |k| (o, c, k)))) {
+            let want: f32 = (0..n)
+                .flat_map(|i| (0..t).map(move |s| (i, s)))
+                .map(|(i, s)| r[(i * t + s) * 3 + o] * at(i, s as isize + k as isize - 1, c))
+                .sum();
+            assert!((got[(o * 2 + c) * 3 + k] - want).abs() < 1e-4, "{o} {c} {k}: {} against {want}", got[(o * 2 + c) * 3 + k]);
+        }
     }
 }

@@ -15,6 +15,11 @@ impl ParkDiffusion {
         full.mul(&b.agent_mask)
     }
 
+    /// How many agents of `b` the losses average over.
+    pub fn scored_agents(b: &Batch) -> Result<f64> {
+        Ok(Self::scored(b)?.sum_all()?.to_scalar::<f32>()? as f64)
+    }
+
     /// The ground truth relative to each agent's current position [b, a, T_f, 2], in the model's
     /// frame.
     fn truth(b: &Batch, present: &Present) -> Result<Tensor> {
@@ -48,12 +53,11 @@ impl ParkDiffusion {
     /// term exp(−logvar)·d̄ + logvar (d̄ the mean distance over modes and steps), and
     /// `probability` × the cross-entropy of the mode probabilities against the best mode.
     pub fn proposal_loss(&self, b: &Batch, weights: &LossWeights) -> Result<Tensor> {
-        let (context, denoiser_context) = self.contexts(b)?;
+        let present = self.present(b)?;
+        let (_, proposal, denoiser_context) = self.contexts_then(b, |c| self.propose(&present, c))?;
         // The denoiser's own context is frozen with it: nothing to learn behind it, so the
         // backward pass stops there (a shared context is trained here, through the denoiser).
         let denoiser_context = if self.denoiser_context.is_some() { denoiser_context.detach() } else { denoiser_context };
-        let present = self.present(b)?;
-        let proposal = self.propose(&present, &context)?;
         let refined = self.refine(&proposal.candidates, &denoiser_context, self.config.architecture.leapfrog_steps)?;
         let (bs, a, k, t, _) = refined.dims5()?;
         let truth = Self::truth(b, &present)?.unsqueeze(2)?;

@@ -224,10 +224,26 @@ impl ParkDiffusion {
     /// The contexts [b, a, dim] of the initializer and of the denoiser (the same tensor when
     /// shared).
     pub fn contexts(&self, b: &Batch) -> Result<(Tensor, Tensor)> {
+        let (own, (), denoiser) = self.contexts_then(b, |_| Ok(()))?;
+        Ok((own, denoiser))
+    }
+
+    /// As [`Self::contexts`], with `then` applied to the initializer's context. With its own
+    /// context the denoiser's half of the work does not wait on the initializer's: the two run side
+    /// by side when rayon has a free thread (they are most of a prediction's cost), one after the
+    /// other when not.
+    fn contexts_then<T: Send>(&self, b: &Batch, then: impl FnOnce(&Tensor) -> Result<T> + Send) -> Result<(Tensor, T, Tensor)> {
         let map = self.map_input(b)?;
-        let own = self.context.forward(b, map.as_ref())?;
-        let denoiser = self.denoiser_context.as_ref().map(|c| c.forward(b, map.as_ref())).transpose()?;
-        Ok((own.clone(), denoiser.unwrap_or(own)))
+        let (own, denoiser) = rayon::join(
+            || {
+                let c = self.context.forward(b, map.as_ref())?;
+                then(&c).map(|t| (c, t))
+            },
+            || self.denoiser_context.as_ref().map(|c| c.forward(b, map.as_ref())).transpose(),
+        );
+        let ((own, value), denoiser) = (own?, denoiser?);
+        let denoiser = denoiser.unwrap_or_else(|| own.clone());
+        Ok((own, value, denoiser))
     }
 
     /// The denoiser's context [b, a, dim].
@@ -311,9 +327,8 @@ impl ParkDiffusion {
     /// K trajectories and probabilities for every agent of the batch, with `steps` denoising
     /// steps (`inference_steps` by default).
     pub fn predict(&self, b: &Batch, steps: Option<usize>) -> Result<Output> {
-        let (context, denoiser_context) = self.contexts(b)?;
         let present = self.present(b)?;
-        let proposal = self.propose(&present, &context)?;
+        let (_, proposal, denoiser_context) = self.contexts_then(b, |c| self.propose(&present, c))?;
         let refined =
             self.refine(&proposal.candidates, &denoiser_context, steps.unwrap_or(self.config.architecture.inference_steps))?;
         let refined = present.turn(&self.bounded(&present, refined)?, true)?;

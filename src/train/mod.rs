@@ -10,24 +10,24 @@
 pub mod checkpoint;
 pub mod init;
 pub mod optimizer;
+mod step;
 
 use crate::eval::{Group, evaluate};
-use crate::model::batch::Batch;
 use crate::model::predictor::ModelPredictor;
 use crate::model::{Architecture, Config, LossWeights, ParkDiffusion};
 use crate::sample::{Sample, SampleSet, SplitName};
 use crate::seeded::SeededRng;
 use crate::{Error, Result};
-use candle_core::{Device, Tensor, Var};
+use candle_core::{Device, Var};
 use candle_nn::VarMap;
 use checkpoint::{Checkpoint, EpochLog, OPTIMIZER, Progress, Provenance, WEIGHTS};
 use optimizer::{AdamW, Params};
+use rand::SeedableRng;
 use rand::seq::SliceRandom;
-use rand::{Rng, SeedableRng};
-use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::Instant;
+use step::step;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -88,30 +88,6 @@ impl TrainConfig {
         let epochless = |c: &TrainConfig| TrainConfig { denoiser_epochs: 0, initializer_epochs: 0, ..c.clone() };
         epochless(self) == epochless(other)
     }
-}
-
-/// Clips the gradients of `vars` to a global norm of `clip`; returns the norm before.
-fn clip_gradients<'v>(
-    grads: &mut candle_core::backprop::GradStore,
-    vars: impl Iterator<Item = &'v Var> + Clone,
-    clip: f64,
-) -> Result<f64> {
-    let mut total = 0.0;
-    for v in vars.clone() {
-        if let Some(g) = grads.get(v.as_tensor()) {
-            total += g.sqr().and_then(|s| s.sum_all()).and_then(|s| s.to_scalar::<f32>())? as f64;
-        }
-    }
-    let norm = total.sqrt();
-    if norm > clip {
-        let scale = clip / norm;
-        for v in vars {
-            if let Some(g) = grads.remove(v.as_tensor()) {
-                grads.insert(v.as_tensor(), (g * scale)?);
-            }
-        }
-    }
-    Ok(norm)
 }
 
 /// The variables stage `stage` of `model` trains (see [`ParkDiffusion::trains`]), in name order.
@@ -225,35 +201,6 @@ fn epoch_batches<'s>(train: &[&'s Sample], cfg: &TrainConfig, stage: u8, epoch: 
     order.truncate(cfg.samples_per_epoch.unwrap_or(order.len()));
     let batches = batches_by_size(&mut order, cfg.batch_size.max(1), &mut rng).into_iter().map(<[_]>::to_vec).collect();
     (rng, batches)
-}
-
-/// One optimisation step of `stage` on `chunk`; returns the loss.
-#[allow(clippy::too_many_arguments)]
-fn step(
-    model: &ParkDiffusion,
-    set: &SampleSet,
-    chunk: &[&Sample],
-    stage: u8,
-    rng: &mut SeededRng,
-    cfg: &TrainConfig,
-    opt: &mut AdamW,
-) -> Result<f64> {
-    let s = &model.config.sample;
-    let batch = Batch::new(set, chunk, s.max_soft, s.max_hard, &Device::Cpu)?;
-    let loss = if stage == 1 {
-        let n = batch.agent_mask.elem_count();
-        let t: Vec<usize> = (0..n).map(|_| rng.random_range(0..model.config.architecture.diffusion_steps)).collect();
-        let noise: Vec<f32> = (0..n * s.future * 2).map(|_| StandardNormal.sample(rng)).collect();
-        let noise = Tensor::from_vec(noise, (n, s.future * 2), &Device::Cpu)?;
-        model.denoising_loss(&batch, &t, &noise)
-    } else {
-        model.proposal_loss(&batch, &cfg.loss)
-    }?;
-    let value = loss.to_scalar::<f32>()? as f64;
-    let mut grads = loss.backward()?;
-    clip_gradients(&mut grads, opt.vars(), cfg.clip)?;
-    opt.step(&grads)?;
-    Ok(value)
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -1,0 +1,197 @@
+//! One optimisation step (paper Sec. III-F): the loss of a batch, its gradient clipped to a global
+//! norm, an AdamW update. The batch is cut into shards, one per thread of rayon's pool, whose
+//! forward and backward passes run side by side; each shard's loss is weighted by its share of
+//! the batch's scored agents, so the summed gradient is the whole batch's (up to f32 rounding)
+//! whatever the number of shards. Stage 1's noise is drawn for the whole batch, as one batch
+//! would draw it, and dealt out to the shards.
+
+use super::TrainConfig;
+use super::optimizer::AdamW;
+use crate::Result;
+use crate::model::ParkDiffusion;
+use crate::model::batch::Batch;
+use crate::sample::{Sample, SampleSet};
+use crate::seeded::SeededRng;
+use candle_core::backprop::GradStore;
+use candle_core::{Device, Tensor, Var};
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
+
+/// Stage 1's draws for a batch: per agent slot (sample-major, `width` slots a sample) a diffusion
+/// step and the noise added to its T_f·2 values.
+struct Draws {
+    width: usize,
+    steps: Vec<usize>,
+    noise: Vec<f32>,
+}
+
+impl Draws {
+    fn new(chunk: &[&Sample], model: &ParkDiffusion, rng: &mut SeededRng) -> Draws {
+        let width = chunk.iter().map(|s| s.agents.len()).max().unwrap_or(1).max(1);
+        let (n, values) = (chunk.len() * width, model.config.sample.future * 2);
+        let steps = (0..n).map(|_| rng.random_range(0..model.config.architecture.diffusion_steps)).collect();
+        let noise = (0..n * values).map(|_| StandardNormal.sample(rng)).collect();
+        Draws { width, steps, noise }
+    }
+
+    /// The draws of the shard of samples `first..first + len`, padded to `width` agents a sample.
+    fn shard(&self, first: usize, len: usize, width: usize) -> Result<(Vec<usize>, Tensor)> {
+        let values = self.noise.len() / self.steps.len();
+        let slots = || (first..first + len).flat_map(|s| (0..width).map(move |a| s * self.width + a));
+        let steps = slots().map(|i| self.steps[i]).collect();
+        let noise = slots().flat_map(|i| self.noise[i * values..(i + 1) * values].iter().copied()).collect();
+        Ok((steps, Tensor::from_vec(noise, (len * width, values), &Device::Cpu)?))
+    }
+}
+
+/// One optimisation step of `stage` on `chunk`, in as many shards as rayon's pool has threads;
+/// returns the loss.
+pub(super) fn step(
+    model: &ParkDiffusion,
+    set: &SampleSet,
+    chunk: &[&Sample],
+    stage: u8,
+    rng: &mut SeededRng,
+    cfg: &TrainConfig,
+    opt: &mut AdamW,
+) -> Result<f64> {
+    let draws = (stage == 1).then(|| Draws::new(chunk, model, rng));
+    let (value, mut grads) = gradient(model, set, chunk, draws.as_ref(), cfg, rayon::current_num_threads(), opt.vars())?;
+    clip_gradients(&mut grads, opt.vars(), cfg.clip)?;
+    opt.step(&grads)?;
+    Ok(value)
+}
+
+/// The loss of `chunk` (stage 1 with `draws`, stage 2 without) and its gradient for `vars`,
+/// computed in `shards` shards side by side.
+fn gradient<'v>(
+    model: &ParkDiffusion,
+    set: &SampleSet,
+    chunk: &[&Sample],
+    draws: Option<&Draws>,
+    cfg: &TrainConfig,
+    shards: usize,
+    vars: impl Iterator<Item = &'v Var> + Clone,
+) -> Result<(f64, GradStore)> {
+    let s = &model.config.sample;
+    let size = chunk.len().div_ceil(shards.clamp(1, chunk.len().max(1))).max(1);
+    let batches: Vec<(usize, Batch)> = chunk
+        .chunks(size)
+        .enumerate()
+        .map(|(i, part)| Ok((i * size, Batch::new(set, part, s.max_soft, s.max_hard, &Device::Cpu)?)))
+        .collect::<Result<_>>()?;
+    let scored: Vec<f64> = batches.iter().map(|(_, b)| ParkDiffusion::scored_agents(b)).collect::<candle_core::Result<_>>()?;
+    let total: f64 = scored.iter().sum();
+    let share = |n: f64| if total > 0.0 { n / total } else { 1.0 / batches.len() as f64 };
+    let passes: Vec<(f64, GradStore)> = batches
+        .par_iter()
+        .zip(&scored)
+        .map(|((first, b), &n)| -> Result<(f64, GradStore)> {
+            let loss = match draws {
+                Some(d) => {
+                    let (steps, noise) = d.shard(*first, b.agent_mask.dim(0)?, b.agent_mask.dim(1)?)?;
+                    model.denoising_loss(b, &steps, &noise)
+                }
+                None => model.proposal_loss(b, &cfg.loss),
+            }?;
+            let weighted = (loss * share(n))?;
+            Ok((weighted.to_scalar::<f32>()? as f64, weighted.backward()?))
+        })
+        .collect::<Result<_>>()?;
+    let value = passes.iter().map(|(v, _)| v).sum();
+    Ok((value, summed(passes.into_iter().map(|(_, g)| g), vars)?))
+}
+
+/// The gradients of `vars` summed over the shards' stores.
+fn summed<'v>(mut stores: impl Iterator<Item = GradStore>, vars: impl Iterator<Item = &'v Var> + Clone) -> Result<GradStore> {
+    let mut sum = stores.next().unwrap_or_default();
+    for store in stores {
+        for v in vars.clone() {
+            if let Some(g) = store.get(v.as_tensor()) {
+                let total = match sum.remove(v.as_tensor()) {
+                    Some(s) => (s + g)?,
+                    None => g.clone(),
+                };
+                sum.insert(v.as_tensor(), total);
+            }
+        }
+    }
+    Ok(sum)
+}
+
+/// Clips the gradients of `vars` to a global norm of `clip`; returns the norm before.
+fn clip_gradients<'v>(grads: &mut GradStore, vars: impl Iterator<Item = &'v Var> + Clone, clip: f64) -> Result<f64> {
+    let mut total = 0.0;
+    for v in vars.clone() {
+        if let Some(g) = grads.get(v.as_tensor()) {
+            total += g.sqr().and_then(|s| s.sum_all()).and_then(|s| s.to_scalar::<f32>())? as f64;
+        }
+    }
+    let norm = total.sqrt();
+    if norm > clip {
+        let scale = clip / norm;
+        for v in vars {
+            if let Some(g) = grads.remove(v.as_tensor()) {
+                grads.insert(v.as_tensor(), (g * scale)?);
+            }
+        }
+    }
+    Ok(norm)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Architecture;
+    use crate::sample::{SampleConfig, Split, build_set};
+    use crate::sim::{SimConfig, simulate_recording};
+    use candle_core::DType;
+    use candle_nn::{VarBuilder, VarMap};
+    use rand::SeedableRng;
+
+    #[test]
+    fn shards_weighted_by_their_scored_agents_give_the_whole_batch_loss_and_gradient() {
+        let sim = SimConfig { recordings: 1, minutes: 0.5, warmup_s: 90.0, ..SimConfig::default() };
+        let rec = simulate_recording(&sim, 5).0;
+        let split = Split { train: vec![rec.name.clone()], val: vec![], test: vec![] };
+        let set = build_set(&[rec], &SampleConfig::default(), split).unwrap().0;
+        let cfg = TrainConfig {
+            model: Architecture { dim: 16, heads: 2, hidden: 32, modes: 3, ..Default::default() },
+            ..Default::default()
+        };
+        let varmap = VarMap::new();
+        let model = ParkDiffusion::new(cfg.model(&set), VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).unwrap();
+        // Samples of different sizes, so that the shards are padded differently and hold different
+        // numbers of scored agents.
+        let mut chunk: Vec<&Sample> = Vec::new();
+        for s in &set.samples {
+            if chunk.len() < 5 && chunk.iter().all(|c| c.agents.len() != s.agents.len()) {
+                chunk.push(s);
+            }
+        }
+        assert_eq!(chunk.len(), 5);
+        let named: Vec<(String, Var)> = varmap.data().lock().unwrap().iter().map(|(n, v)| (n.clone(), v.clone())).collect();
+        let vars: Vec<Var> = named.iter().map(|(_, v)| v.clone()).collect();
+        for stage in [1u8, 2] {
+            let draws = (stage == 1).then(|| Draws::new(&chunk, &model, &mut SeededRng::seed_from_u64(3)));
+            let (whole, one) = gradient(&model, &set, &chunk, draws.as_ref(), &cfg, 1, vars.iter()).unwrap();
+            let (sharded, three) = gradient(&model, &set, &chunk, draws.as_ref(), &cfg, 3, vars.iter()).unwrap();
+            assert!((whole - sharded).abs() < 1e-5 * whole.abs().max(1.0), "stage {stage}: {whole} against {sharded}");
+            let mut compared = 0;
+            for (name, v) in &named {
+                match (one.get(v.as_tensor()), three.get(v.as_tensor())) {
+                    (Some(a), Some(b)) => {
+                        let gap = (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+                        let size = a.abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+                        assert!(gap <= 1e-4 * size + 1e-7, "stage {stage}: {name}'s gradient off by {gap} (largest {size})");
+                        compared += 1;
+                    }
+                    (None, None) => {}
+                    _ => panic!("stage {stage}: {name} has a gradient in one form only"),
+                }
+            }
+            assert!(compared > 20, "stage {stage}: only {compared} gradients");
+        }
+    }
+}
