@@ -40,7 +40,6 @@ pub struct AgentEncoder {
     conv: StepConv,
     gru: Gru,
     out: Linear,
-    scale: Tensor,
 }
 
 impl AgentEncoder {
@@ -53,20 +52,27 @@ impl AgentEncoder {
             conv: StepConv::new(INPUT, dim, 3, vb.pp("conv"))?,
             gru: Gru::new(dim, dim, vb.pp("gru"))?,
             out: linear(2 * dim, dim, vb.pp("out"))?,
-            scale: Tensor::new(&SCALE, vb.device())?,
         })
     }
 
-    /// `features` [b, a, t, F], `step_mask` [b, a, t], `agent_mask` [b, a] → [b, a, dim].
-    pub fn forward(&self, features: &Tensor, step_mask: &Tensor, agent_mask: &Tensor) -> Result<Tensor> {
-        let (b, a, t, _) = features.dims4()?;
+    /// What the encoder reads of each step, [b, a, t, INPUT], from `features` [b, a, t, F] and
+    /// `step_mask` [b, a, t]: the scaled state, the derived features and the mask. It has no
+    /// weights, so both context encoders read one copy.
+    pub fn inputs(features: &Tensor, step_mask: &Tensor) -> Result<Tensor> {
         // Whatever a padded step holds is zeroed here, before anything is derived from it, so that
         // it cannot reach any output; the step mask rides along as a feature, so that a missing
         // step is not a zero state.
         let mask = step_mask.unsqueeze(3)?;
         let masked = features.broadcast_mul(&mask)?;
         let derived = derived(&masked)?.broadcast_mul(&mask)?;
-        let x = Tensor::cat(&[&masked.broadcast_mul(&self.scale)?, &derived, &mask], 3)?;
+        let scale = Tensor::new(&SCALE, features.device())?;
+        Tensor::cat(&[&masked.broadcast_mul(&scale)?, &derived, &mask], 3)
+    }
+
+    /// `x` [b, a, t, INPUT] (see [`AgentEncoder::inputs`]), `step_mask` [b, a, t], `agent_mask`
+    /// [b, a] → [b, a, dim].
+    pub fn forward(&self, x: &Tensor, step_mask: &Tensor, agent_mask: &Tensor) -> Result<Tensor> {
+        let (b, a, t, _) = x.dims4()?;
         let projected = apply(&self.project, &x.reshape((b, a, t * INPUT))?)?;
         let mut refined = projected.clone();
         for layer in &self.layers {

@@ -191,6 +191,10 @@ impl Mlp {
         apply(&self.first, x)?.relu()
     }
 
+    pub fn first(&self) -> &Linear {
+        &self.first
+    }
+
     pub fn second(&self) -> &Linear {
         &self.second
     }

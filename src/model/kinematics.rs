@@ -11,7 +11,7 @@
 //! Positions are relative to the agent's current position, in the model's frame ([`super::frame`]).
 
 use super::blocks::Mlp;
-use candle_core::{D, Result, Tensor};
+use candle_core::{D, DType, Result, Tensor};
 use candle_nn::VarBuilder;
 
 pub const MU: f64 = 0.7;
@@ -87,8 +87,14 @@ impl Kinematics {
         moved.broadcast_add(&drift)
     }
 
-    /// Neural-ODE trajectories: `u` [n, K, T, 2] → positions [n, K, T, 2].
+    /// Neural-ODE trajectories: `u` [n, K, T, 2] → positions [n, K, T, 2]. Where no gradient is
+    /// needed (a loaded checkpoint) the steps run as a plain loop over the values
+    /// ([`Kinematics::pedestrian_loop`]): as tensor ops each step is about twenty small ops.
     pub fn pedestrian(&self, u: &Tensor) -> Result<Tensor> {
+        let tracked = u.track_op() || self.pedestrian.second().weight().track_op();
+        if !tracked && u.device().is_cpu() && u.dtype() == DType::F32 {
+            return self.pedestrian_loop(u);
+        }
         let (n, k, t, _) = u.dims4()?;
         let f = |p: &Tensor, a: &Tensor| a + self.pedestrian.forward(&Tensor::cat(&[&(p * 0.1)?, a], 2)?)?;
         let mut p = Tensor::zeros((n, k, 2), u.dtype(), u.device())?;
@@ -101,5 +107,72 @@ impl Kinematics {
             out.push(p.clone());
         }
         Tensor::stack(&out, 2)
+    }
+
+    /// [`Kinematics::pedestrian`]'s Heun steps, value by value: f(p, a) = a + W₂·ReLU(W₁·[0.1·p, a]
+    /// + b₁) + b₂ for each row of `u` [n, K, T, 2].
+    fn pedestrian_loop(&self, u: &Tensor) -> Result<Tensor> {
+        let (n, k, t, _) = u.dims4()?;
+        let (first, second) = (self.pedestrian.first(), self.pedestrian.second());
+        let values = |t: &Tensor| t.flatten_all()?.to_vec1::<f32>();
+        // W₁ᵀ [4][hidden], so that each input adds one row to the hidden layer; W₂ [2][hidden].
+        let (w1, w2) = (values(&first.transposed()?)?, values(second.weight())?);
+        let zero = |l: &super::blocks::Linear, len: usize| l.bias().map_or(Ok(vec![0.0; len]), values);
+        let hidden = w1.len() / 4;
+        let (b1, b2) = (zero(first, hidden)?, zero(second, 2)?);
+        let f = |p: [f32; 2], a: [f32; 2], h: &mut [f32]| {
+            h.copy_from_slice(&b1);
+            for (x, row) in [0.1 * p[0], 0.1 * p[1], a[0], a[1]].into_iter().zip(w1.chunks_exact(hidden)) {
+                h.iter_mut().zip(row).for_each(|(h, w)| *h += x * w);
+            }
+            let out = |o: usize| b2[o] + dot_relu(h, &w2[o * hidden..(o + 1) * hidden]);
+            [a[0] + out(0), a[1] + out(1)]
+        };
+        let (dt, controls) = (self.dt as f32, values(u)?);
+        let mut h = vec![0f32; hidden];
+        let mut out = Vec::with_capacity(controls.len());
+        for row in controls.chunks_exact(t * 2) {
+            let mut p = [0f32; 2];
+            for a in row.chunks_exact(2) {
+                let a = [a[0], a[1]];
+                let k1 = f(p, a, &mut h);
+                let k2 = f([p[0] + k1[0] * dt, p[1] + k1[1] * dt], a, &mut h);
+                p = [p[0] + (k1[0] + k2[0]) * (dt / 2.0), p[1] + (k1[1] + k2[1]) * (dt / 2.0)];
+                out.extend(p);
+            }
+        }
+        Tensor::from_vec(out, (n, k, t, 2), u.device())
+    }
+}
+
+/// Σ ReLU(hᵢ)·wᵢ in eight running sums (one sum would wait on each addition in turn; eight are
+/// one vector register's worth, added side by side).
+fn dot_relu(h: &[f32], w: &[f32]) -> f32 {
+    let mut sums = [0f32; 8];
+    let (hs, ws) = (h.chunks_exact(8), w.chunks_exact(8));
+    let rest: f32 = hs.remainder().iter().zip(ws.remainder()).map(|(h, w)| h.max(0.0) * w).sum();
+    for (h, w) in hs.zip(ws) {
+        for i in 0..8 {
+            sums[i] += h[i].max(0.0) * w[i];
+        }
+    }
+    sums.iter().sum::<f32>() + rest
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::Device;
+    use candle_nn::VarMap;
+
+    #[test]
+    fn the_pedestrian_loop_computes_what_the_tensor_ops_do() {
+        let varmap = VarMap::new();
+        let trained = Kinematics::new(8, 0.4, VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).unwrap();
+        let served = Kinematics::new(8, 0.4, super::super::blocks::served(&varmap)).unwrap();
+        let u = Tensor::randn(0f32, 1.0, (3, 2, 10, 2), &Device::Cpu).unwrap();
+        let (ops, looped) = (trained.pedestrian(&u).unwrap(), served.pedestrian_loop(&u).unwrap());
+        let gap = (ops - looped).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+        assert!(gap < 1e-5, "{gap}");
     }
 }

@@ -53,11 +53,12 @@ impl ParkDiffusion {
     /// term exp(−logvar)·d̄ + logvar (d̄ the mean distance over modes and steps), and
     /// `probability` × the cross-entropy of the mode probabilities against the best mode.
     pub fn proposal_loss(&self, b: &Batch, weights: &LossWeights) -> Result<Tensor> {
-        let present = self.present(b)?;
-        let (_, proposal, denoiser_context) = self.contexts_then(b, |c| self.propose(&present, c))?;
+        let (context, denoiser_context) = self.contexts(b)?;
         // The denoiser's own context is frozen with it: nothing to learn behind it, so the
         // backward pass stops there (a shared context is trained here, through the denoiser).
         let denoiser_context = if self.denoiser_context.is_some() { denoiser_context.detach() } else { denoiser_context };
+        let present = self.present(b)?;
+        let proposal = self.propose(&present, &context)?;
         let refined = self.refine(&proposal.candidates, &denoiser_context, self.config.architecture.leapfrog_steps)?;
         let (bs, a, k, t, _) = refined.dims5()?;
         let truth = Self::truth(b, &present)?.unsqueeze(2)?;

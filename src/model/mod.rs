@@ -34,13 +34,12 @@ use crate::sample::SampleConfig;
 use batch::Batch;
 use candle_core::{D, Result, Tensor};
 use candle_nn::VarBuilder;
-use context::ContextEncoder;
+use context::{ContextEncoder, ContextInput};
 use denoiser::Denoiser;
 pub use frame::PedestrianAxis;
 use frame::Present;
 use initializer::Initializer;
 use kinematics::Kinematics;
-use map_encoder::MapInput;
 pub use map_encoder::MapView;
 use schedule::Schedule;
 use serde::{Deserialize, Serialize};
@@ -224,37 +223,16 @@ impl ParkDiffusion {
     /// The contexts [b, a, dim] of the initializer and of the denoiser (the same tensor when
     /// shared).
     pub fn contexts(&self, b: &Batch) -> Result<(Tensor, Tensor)> {
-        let (own, (), denoiser) = self.contexts_then(b, |_| Ok(()))?;
-        Ok((own, denoiser))
-    }
-
-    /// As [`Self::contexts`], with `then` applied to the initializer's context. With its own
-    /// context the denoiser's half of the work does not wait on the initializer's: the two run side
-    /// by side when rayon has a free thread (they are most of a prediction's cost), one after the
-    /// other when not.
-    fn contexts_then<T: Send>(&self, b: &Batch, then: impl FnOnce(&Tensor) -> Result<T> + Send) -> Result<(Tensor, T, Tensor)> {
-        let map = self.map_input(b)?;
-        let (own, denoiser) = rayon::join(
-            || {
-                let c = self.context.forward(b, map.as_ref())?;
-                then(&c).map(|t| (c, t))
-            },
-            || self.denoiser_context.as_ref().map(|c| c.forward(b, map.as_ref())).transpose(),
-        );
-        let ((own, value), denoiser) = (own?, denoiser?);
-        let denoiser = denoiser.unwrap_or_else(|| own.clone());
-        Ok((own, value, denoiser))
+        let input = ContextInput::new(b, &self.config.architecture)?;
+        let own = self.context.forward(b, &input)?;
+        let denoiser = self.denoiser_context.as_ref().map(|c| c.forward(b, &input)).transpose()?;
+        Ok((own.clone(), denoiser.unwrap_or(own)))
     }
 
     /// The denoiser's context [b, a, dim].
     pub fn denoiser_context(&self, b: &Batch) -> Result<Tensor> {
-        self.denoiser_context.as_ref().unwrap_or(&self.context).forward(b, self.map_input(b)?.as_ref())
-    }
-
-    /// The polylines of `b` as both context encoders' map encoders read them; `None` without one.
-    fn map_input(&self, b: &Batch) -> Result<Option<MapInput>> {
-        let a = &self.config.architecture;
-        a.components.map.then(|| MapInput::new(b, a.map_view)).transpose()
+        let input = ContextInput::new(b, &self.config.architecture)?;
+        self.denoiser_context.as_ref().unwrap_or(&self.context).forward(b, &input)
     }
 
     /// Whether training stage `stage` (1 or 2) updates the weight named `name`: stage 1 the
@@ -327,8 +305,9 @@ impl ParkDiffusion {
     /// K trajectories and probabilities for every agent of the batch, with `steps` denoising
     /// steps (`inference_steps` by default).
     pub fn predict(&self, b: &Batch, steps: Option<usize>) -> Result<Output> {
+        let (context, denoiser_context) = self.contexts(b)?;
         let present = self.present(b)?;
-        let (_, proposal, denoiser_context) = self.contexts_then(b, |c| self.propose(&present, c))?;
+        let proposal = self.propose(&present, &context)?;
         let refined =
             self.refine(&proposal.candidates, &denoiser_context, steps.unwrap_or(self.config.architecture.inference_steps))?;
         let refined = present.turn(&self.bounded(&present, refined)?, true)?;
