@@ -10,7 +10,7 @@
 //!
 //! Positions are relative to the agent's current position, in the model's frame ([`super::frame`]).
 
-use super::blocks::Mlp;
+use super::blocks::{Linear, Mlp};
 use candle_core::{D, DType, Result, Tensor};
 use candle_nn::VarBuilder;
 
@@ -19,7 +19,36 @@ pub const G: f64 = 9.81;
 
 pub struct Kinematics {
     pedestrian: Mlp,
+    /// The ODE's weights as plain values, for a loaded checkpoint ([`Kinematics::pedestrian_loop`]).
+    values: Option<OdeValues>,
     dt: f64,
+}
+
+/// W₁ᵀ [4][hidden] (so that each input adds one row to the hidden layer), b₁, W₂ [2][hidden], b₂.
+struct OdeValues {
+    w1: Vec<f32>,
+    b1: Vec<f32>,
+    w2: Vec<f32>,
+    b2: Vec<f32>,
+}
+
+impl OdeValues {
+    /// The values of `mlp`'s weights where nothing tracks them, `None` otherwise.
+    fn of(mlp: &Mlp) -> Result<Option<OdeValues>> {
+        let (first, second) = (mlp.first(), mlp.second());
+        if first.weight().track_op() || second.weight().track_op() || first.weight().dtype() != DType::F32 {
+            return Ok(None);
+        }
+        let values = |t: &Tensor| t.flatten_all()?.to_vec1::<f32>();
+        let bias = |l: &Linear, len: usize| l.bias().map_or(Ok(vec![0.0; len]), values);
+        let hidden = first.weight().dim(0)?;
+        Ok(Some(OdeValues {
+            w1: values(&first.transposed()?)?,
+            b1: bias(first, hidden)?,
+            w2: values(second.weight())?,
+            b2: bias(second, 2)?,
+        }))
+    }
 }
 
 /// Scales `u` [.., 2] so that its norm stays below `limit`.
@@ -65,7 +94,8 @@ pub fn clamp_acceleration(p: &Tensor, v0: &Tensor, dt: f64) -> Result<Tensor> {
 
 impl Kinematics {
     pub fn new(hidden: usize, dt: f64, vb: VarBuilder) -> Result<Kinematics> {
-        Ok(Kinematics { pedestrian: Mlp::new(4, hidden, 2, vb.pp("pedestrian_ode"))?, dt })
+        let pedestrian = Mlp::new(4, hidden, 2, vb.pp("pedestrian_ode"))?;
+        Ok(Kinematics { values: OdeValues::of(&pedestrian)?, pedestrian, dt })
     }
 
     /// Point-mass trajectories: `u` [n, K, T, 2] (bounded here), `v0` [n, 2] → positions [n, K, T, 2].
@@ -91,9 +121,8 @@ impl Kinematics {
     /// needed (a loaded checkpoint) the steps run as a plain loop over the values
     /// ([`Kinematics::pedestrian_loop`]): as tensor ops each step is about twenty small ops.
     pub fn pedestrian(&self, u: &Tensor) -> Result<Tensor> {
-        let tracked = u.track_op() || self.pedestrian.second().weight().track_op();
-        if !tracked && u.device().is_cpu() && u.dtype() == DType::F32 {
-            return self.pedestrian_loop(u);
+        if let Some(values) = self.values.as_ref().filter(|_| !u.track_op() && u.device().is_cpu() && u.dtype() == DType::F32) {
+            return self.pedestrian_loop(values, u);
         }
         let (n, k, t, _) = u.dims4()?;
         let f = |p: &Tensor, a: &Tensor| a + self.pedestrian.forward(&Tensor::cat(&[&(p * 0.1)?, a], 2)?)?;
@@ -111,24 +140,18 @@ impl Kinematics {
 
     /// [`Kinematics::pedestrian`]'s Heun steps, value by value: f(p, a) = a + W₂·ReLU(W₁·[0.1·p, a]
     /// + b₁) + b₂ for each row of `u` [n, K, T, 2].
-    fn pedestrian_loop(&self, u: &Tensor) -> Result<Tensor> {
+    fn pedestrian_loop(&self, v: &OdeValues, u: &Tensor) -> Result<Tensor> {
         let (n, k, t, _) = u.dims4()?;
-        let (first, second) = (self.pedestrian.first(), self.pedestrian.second());
-        let values = |t: &Tensor| t.flatten_all()?.to_vec1::<f32>();
-        // W₁ᵀ [4][hidden], so that each input adds one row to the hidden layer; W₂ [2][hidden].
-        let (w1, w2) = (values(&first.transposed()?)?, values(second.weight())?);
-        let zero = |l: &super::blocks::Linear, len: usize| l.bias().map_or(Ok(vec![0.0; len]), values);
-        let hidden = w1.len() / 4;
-        let (b1, b2) = (zero(first, hidden)?, zero(second, 2)?);
+        let hidden = v.b1.len();
         let f = |p: [f32; 2], a: [f32; 2], h: &mut [f32]| {
-            h.copy_from_slice(&b1);
-            for (x, row) in [0.1 * p[0], 0.1 * p[1], a[0], a[1]].into_iter().zip(w1.chunks_exact(hidden)) {
+            h.copy_from_slice(&v.b1);
+            for (x, row) in [0.1 * p[0], 0.1 * p[1], a[0], a[1]].into_iter().zip(v.w1.chunks_exact(hidden)) {
                 h.iter_mut().zip(row).for_each(|(h, w)| *h += x * w);
             }
-            let out = |o: usize| b2[o] + dot_relu(h, &w2[o * hidden..(o + 1) * hidden]);
+            let out = |o: usize| v.b2[o] + dot_relu(h, &v.w2[o * hidden..(o + 1) * hidden]);
             [a[0] + out(0), a[1] + out(1)]
         };
-        let (dt, controls) = (self.dt as f32, values(u)?);
+        let (dt, controls) = (self.dt as f32, u.flatten_all()?.to_vec1::<f32>()?);
         let mut h = vec![0f32; hidden];
         let mut out = Vec::with_capacity(controls.len());
         for row in controls.chunks_exact(t * 2) {
@@ -171,7 +194,8 @@ mod tests {
         let trained = Kinematics::new(8, 0.4, VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).unwrap();
         let served = Kinematics::new(8, 0.4, super::super::blocks::served(&varmap)).unwrap();
         let u = Tensor::randn(0f32, 1.0, (3, 2, 10, 2), &Device::Cpu).unwrap();
-        let (ops, looped) = (trained.pedestrian(&u).unwrap(), served.pedestrian_loop(&u).unwrap());
+        let (ops, looped) =
+            (trained.pedestrian(&u).unwrap(), served.pedestrian_loop(served.values.as_ref().unwrap(), &u).unwrap());
         let gap = (ops - looped).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
         assert!(gap < 1e-5, "{gap}");
     }

@@ -36,12 +36,12 @@ impl Draws {
     }
 
     /// The draws of the shard of samples `first..first + len`, padded to `width` agents a sample.
-    fn shard(&self, first: usize, len: usize, width: usize) -> Result<(Vec<usize>, Tensor)> {
+    fn shard(&self, first: usize, len: usize, width: usize, device: &Device) -> Result<(Vec<usize>, Tensor)> {
         let values = self.noise.len() / self.steps.len();
         let slots = || (first..first + len).flat_map(|s| (0..width).map(move |a| s * self.width + a));
         let steps = slots().map(|i| self.steps[i]).collect();
         let noise = slots().flat_map(|i| self.noise[i * values..(i + 1) * values].iter().copied()).collect();
-        Ok((steps, Tensor::from_vec(noise, (len * width, values), &Device::Cpu)?))
+        Ok((steps, Tensor::from_vec(noise, (len * width, values), device)?))
     }
 }
 
@@ -79,7 +79,7 @@ fn gradient<'v>(
     let batches: Vec<(usize, Batch)> = chunk
         .chunks(size)
         .enumerate()
-        .map(|(i, part)| Ok((i * size, Batch::new(set, part, s.max_soft, s.max_hard, &Device::Cpu)?)))
+        .map(|(i, part)| Ok((i * size, Batch::new(set, part, s.max_soft, s.max_hard, model.device())?)))
         .collect::<Result<_>>()?;
     let scored: Vec<f64> = batches.iter().map(|(_, b)| ParkDiffusion::scored_agents(b)).collect::<candle_core::Result<_>>()?;
     let total: f64 = scored.iter().sum();
@@ -90,7 +90,7 @@ fn gradient<'v>(
         .map(|((first, b), &n)| -> Result<(f64, GradStore)> {
             let loss = match draws {
                 Some(d) => {
-                    let (steps, noise) = d.shard(*first, b.agent_mask.dim(0)?, b.agent_mask.dim(1)?)?;
+                    let (steps, noise) = d.shard(*first, b.agent_mask.dim(0)?, b.agent_mask.dim(1)?, model.device())?;
                     model.denoising_loss(b, &steps, &noise)
                 }
                 None => model.proposal_loss(b, &cfg.loss),
