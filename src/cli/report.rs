@@ -19,7 +19,7 @@ fn train_command(t: &Trained, configs: &Path, samples_arg: &str) -> String {
         || format!("<the \"training\" object of {}/config.json>", t.dir.display()),
         |(path, seed)| format!("{}{}", path.display(), seed.map_or(String::new(), |s| format!(" --seed {s}"))),
     );
-    format!("RAYON_NUM_THREADS=1 cargo run --release -- train --config {config} --out {}{samples_arg}", t.dir.display())
+    format!("cargo run --release -- train --config {config} --out {}{samples_arg}", t.dir.display())
 }
 
 pub fn run(model: &Path, ablations: &[PathBuf], configs: &Path, samples: Option<PathBuf>) -> Result<()> {

@@ -50,6 +50,10 @@ pub struct TrainConfig {
     pub samples_per_epoch: Option<usize>,
     /// Validation samples scored after each stage-2 epoch.
     pub val_samples: usize,
+    /// Each batch is cut into this many shards, whose passes run side by side on rayon's pool.
+    /// The trained weights depend on this number (through f32 rounding), never on the number of
+    /// threads, so a run repeats exactly on any machine.
+    pub shards: usize,
 }
 
 impl Default for TrainConfig {
@@ -67,6 +71,7 @@ impl Default for TrainConfig {
             clip: 5.0,
             samples_per_epoch: None,
             val_samples: 2000,
+            shards: 2,
         }
     }
 }
@@ -118,6 +123,9 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
         return Err(Error::Invalid("the training split holds no samples".into()));
     }
     cfg.model.check()?;
+    if cfg.batch_size == 0 || cfg.shards == 0 {
+        return Err(Error::Invalid("training: batch_size and shards must each be at least 1".into()));
+    }
     let mut varmap = VarMap::new();
     let (vb, hints) = init::builder(&varmap, &Device::Cpu);
     let model = ParkDiffusion::new(cfg.model(set), vb)?;

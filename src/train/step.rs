@@ -1,6 +1,6 @@
 //! One optimisation step (paper Sec. III-F): the loss of a batch, its gradient clipped to a global
-//! norm, an AdamW update. The batch is cut into shards, one per thread of rayon's pool, whose
-//! forward and backward passes run side by side; each shard's loss is weighted by its share of
+//! norm, an AdamW update. The batch is cut into the configuration's number of shards, whose
+//! forward and backward passes run side by side on rayon's pool; each shard's loss is weighted by its share of
 //! the batch's scored agents, so the summed gradient is the whole batch's (up to f32 rounding)
 //! whatever the number of shards. Stage 1's noise is drawn for the whole batch, as one batch
 //! would draw it, and dealt out to the shards.
@@ -45,8 +45,7 @@ impl Draws {
     }
 }
 
-/// One optimisation step of `stage` on `chunk`, in as many shards as rayon's pool has threads;
-/// returns the loss.
+/// One optimisation step of `stage` on `chunk`, in `cfg.shards` shards; returns the loss.
 pub(super) fn step(
     model: &ParkDiffusion,
     set: &SampleSet,
@@ -57,7 +56,7 @@ pub(super) fn step(
     opt: &mut AdamW,
 ) -> Result<f64> {
     let draws = (stage == 1).then(|| Draws::new(chunk, model, rng));
-    let (value, mut grads) = gradient(model, set, chunk, draws.as_ref(), cfg, rayon::current_num_threads(), opt.vars())?;
+    let (value, mut grads) = gradient(model, set, chunk, draws.as_ref(), cfg, cfg.shards, opt.vars())?;
     clip_gradients(&mut grads, opt.vars(), cfg.clip)?;
     opt.step(&grads)?;
     Ok(value)
