@@ -54,6 +54,24 @@ fn training_writes_a_repeatable_checkpoint_that_predicts() {
     std::fs::remove_dir_all(base).unwrap();
 }
 
+/// A batch is cut into the configuration's number of shards whatever the machine, so the weights
+/// come out the same on one thread as on three.
+#[test]
+fn the_weights_depend_on_the_shards_not_on_the_threads() {
+    let set = samples();
+    let base = std::env::temp_dir().join(format!("pd-shards-{}", std::process::id()));
+    let weights = |threads: usize| {
+        let dir = base.join(threads.to_string());
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| train(&set, "hash", &tiny_training(), &dir, false)).unwrap();
+        std::fs::read(dir.join("model.safetensors")).unwrap()
+    };
+    assert_eq!(weights(1), weights(3));
+    let zero = train(&set, "hash", &TrainConfig { shards: 0, ..tiny_training() }, &base.join("zero"), false);
+    assert!(zero.unwrap_err().to_string().contains("shards"));
+    std::fs::remove_dir_all(base).unwrap();
+}
+
 /// A run stopped after an epoch and resumed ends with the very weights of a run without a break:
 /// the optimizer's moments, the learning rate and the epochs' random draws all carry on.
 #[test]

@@ -8,7 +8,7 @@
 //! Training draws every weight from its hint with the run's seed (`train::init`).
 
 use super::attention::Attention;
-use candle_core::{CpuStorage, Layout, Module, Result, Tensor};
+use candle_core::{CpuStorage, Layout, Module, Result, Shape, Tensor};
 use candle_nn::{Embedding, Init, VarBuilder};
 
 /// Uniform in ±1/√`fan_in` (the bound in f32, as the weights are).
@@ -104,24 +104,75 @@ impl Module for Linear {
 pub struct StepConv {
     layer: Linear,
     kernel: usize,
+    /// A loaded checkpoint's weight as [in, kernel · out], each tap's outputs side by side, so
+    /// that one matmul of the steps as they are serves all taps (no windows to copy).
+    taps: Option<Tensor>,
 }
 
 impl StepConv {
     /// An odd `kernel` wide: step s sees steps s − kernel/2 ..= s + kernel/2.
     pub fn new(input: usize, output: usize, kernel: usize, vb: VarBuilder) -> Result<StepConv> {
         let weight = vb.get_with_hints((output, input, kernel), "weight", matrix(input * kernel))?;
+        let taps = if weight.track_op() {
+            None
+        } else {
+            Some(weight.permute((1, 2, 0))?.reshape((input, kernel * output))?.contiguous()?)
+        };
         let layer = Linear::new(weight.reshape((output, input * kernel))?, Some(vb.get_with_hints(output, "bias", BIAS)?))?;
-        Ok(StepConv { layer, kernel })
+        Ok(StepConv { layer, kernel, taps })
     }
 
     /// `x` [n, t, in] → [n, t, out].
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
         let (n, t, input) = x.dims3()?;
+        if let (Some(taps), Some(bias)) = (&self.taps, self.layer.bias())
+            && !x.track_op()
+            && x.device().is_cpu()
+        {
+            let each = x.reshape((n * t, input))?.matmul(taps)?;
+            return each.apply_op2_no_bwd(bias, &Taps { steps: t, kernel: self.kernel })?.reshape((n, t, ()));
+        }
         let half = self.kernel / 2;
         let padded = x.pad_with_zeros(1, half, half)?;
         let windows = (0..self.kernel).map(|k| padded.narrow(1, k, t)).collect::<Result<Vec<_>>>()?;
         // [n, t, in, kernel]: the weight's columns are input-major.
         apply(&self.layer, &Tensor::stack(&windows, 3)?.reshape((n, t, input * self.kernel))?)
+    }
+}
+
+/// The convolution from each step's tap outputs [n · t, kernel · out] and the bias [out]: step s
+/// sums tap k of step s + k − kernel/2 where that step exists (zero padding). No backward pass.
+struct Taps {
+    steps: usize,
+    kernel: usize,
+}
+
+impl candle_core::CustomOp2 for Taps {
+    fn name(&self) -> &'static str {
+        "step-convolution-taps"
+    }
+
+    fn cpu_fwd(
+        &self,
+        each: &CpuStorage,
+        each_layout: &Layout,
+        bias: &CpuStorage,
+        bias_layout: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let (each, bias) = (contiguous_f32(self.name(), each, each_layout)?, contiguous_f32(self.name(), bias, bias_layout)?);
+        let (width, half) = (bias.len(), self.kernel / 2);
+        let rows = each.len() / (self.kernel * width);
+        let mut out = Vec::with_capacity(rows * width);
+        for row in 0..rows {
+            let step = row % self.steps;
+            out.extend_from_slice(bias);
+            let target = &mut out[row * width..];
+            for k in (half.saturating_sub(step)..self.kernel).take_while(|k| step + k - half < self.steps) {
+                let source = &each[((row + k - half) * self.kernel + k) * width..][..width];
+                target.iter_mut().zip(source).for_each(|(t, s)| *t += s);
+            }
+        }
+        Ok((CpuStorage::F32(out), Shape::from((rows, width))))
     }
 }
 
@@ -134,7 +185,7 @@ pub fn tanh(x: &Tensor) -> Result<Tensor> {
 /// eˣ as a polynomial the compiler can vectorise (the C library's expf is one call per value,
 /// most of the fused gates' time): x = k·ln 2 + r with |r| ≤ ln 2 / 2, eˣ = 2ᵏ · p(r), p the
 /// degree-6 Taylor polynomial (relative error below 3e-7, a few f32 roundings).
-#[inline]
+#[inline(always)]
 pub(super) fn exp(x: f32) -> f32 {
     // Adding 1.5·2²³ rounds to an integer in the low bits of the mantissa (no rounding
     // instruction needed on baseline x86-64).
@@ -147,6 +198,30 @@ pub(super) fn exp(x: f32) -> f32 {
     let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r / 720.0)))));
     let two_k = (shifted.to_bits().wrapping_sub(SHIFTER.to_bits()).wrapping_add(127)) << 23;
     f32::from_bits(two_k) * p
+}
+
+/// A custom op's loop over its rows, which [`wide`] runs. `run` must be `#[inline(always)]`, so
+/// that it is compiled into the wide copy.
+pub(super) trait Kernel {
+    type Output;
+    fn run(self) -> Self::Output;
+}
+
+/// Runs `kernel`, compiled for AVX2 where the CPU has it: the release build targets baseline
+/// x86-64, whose 4-wide vectors halve the throughput of the custom ops' loops.
+pub(super) fn wide<K: Kernel>(kernel: K) -> K::Output {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn avx2<K: Kernel>(kernel: K) -> K::Output {
+            kernel.run()
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // Safety: the CPU has the feature `avx2` is compiled for.
+            return unsafe { avx2(kernel) };
+        }
+    }
+    kernel.run()
 }
 
 /// The f32 values of a custom op's input `s` laid out as `l`; an error naming `op` where the
@@ -296,13 +371,18 @@ mod tests {
     }
 
     #[test]
-    fn the_step_convolution_and_its_kernel_gradient_are_those_computed_by_hand() {
+    fn the_step_convolution_its_loaded_form_and_its_kernel_gradient_are_those_computed_by_hand() {
         let varmap = VarMap::new();
         let conv = StepConv::new(2, 3, 3, VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).unwrap();
         let (n, t) = (4, 5);
         let x = Tensor::randn(0f32, 1.0, (n, t, 2), &Device::Cpu).unwrap();
         let r = Tensor::randn(0f32, 1.0, (n, t, 3), &Device::Cpu).unwrap();
         let y = conv.forward(&x).unwrap();
+        // A loaded checkpoint's convolution, from its taps, gives the same.
+        let loaded = StepConv::new(2, 3, 3, served(&varmap)).unwrap();
+        assert!(loaded.taps.is_some() && conv.taps.is_none());
+        let gap = (loaded.forward(&x).unwrap() - &y).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+        assert!(gap < 1e-5, "{gap}");
         let grads = (&y * &r).unwrap().sum_all().unwrap().backward().unwrap();
         let weight = varmap.get((3, 2, 3), "weight", Init::Const(0.0), DType::F32, &Device::Cpu).unwrap();
         let bias = varmap.get(3, "bias", Init::Const(0.0), DType::F32, &Device::Cpu).unwrap();

@@ -3,8 +3,8 @@
 //! are LED's "concat-squash" linears, out = W·x ⊙ σ(G·c) + B·c, with c = [C, β, sin β, cos β]
 //! (LED conditions on β_t itself). Widths are chosen for a CPU (LED: 512/256/128).
 
-use super::blocks::{Linear, apply, linear, linear_no_bias};
-use candle_core::{D, Result, Tensor};
+use super::blocks::{Kernel, Linear, apply, contiguous_f32, linear, linear_no_bias, wide};
+use candle_core::{CpuStorage, D, DType, Layout, Result, Shape, Tensor};
 use candle_nn::VarBuilder;
 
 /// The step's features beside C: β, sin β and cos β.
@@ -14,16 +14,16 @@ struct Squash {
     layer: Linear,
     gate: Linear,
     shift: Linear,
+    /// A loaded checkpoint's bias of `layer`, for the one-pass form of [`Squash::forward`].
+    bias: Option<Vec<f32>>,
 }
 
 impl Squash {
     fn new(input: usize, output: usize, context: usize, vb: VarBuilder) -> Result<Squash> {
         let c = context + STEP_FEATURES;
-        Ok(Squash {
-            layer: linear(input, output, vb.pp("layer"))?,
-            gate: linear(c, output, vb.pp("gate"))?,
-            shift: linear_no_bias(c, output, vb.pp("shift"))?,
-        })
+        let layer = linear(input, output, vb.pp("layer"))?;
+        let bias = if layer.weight().track_op() { None } else { layer.bias().map(Tensor::to_vec1).transpose()? };
+        Ok(Squash { layer, gate: linear(c, output, vb.pp("gate"))?, shift: linear_no_bias(c, output, vb.pp("shift"))?, bias })
     }
 
     /// The gate σ(G·c) and the shift B·c [S, n, 1, out] for `context` [n, ctx] at the steps
@@ -50,9 +50,79 @@ impl Squash {
         Ok((candle_nn::ops::sigmoid(&part(&self.gate)?)?, part(&self.shift)?))
     }
 
-    /// `x` [n, K, input] with one step's gate and shift [n, 1, out] → [n, K, out].
-    fn forward(&self, x: &Tensor, gate: &Tensor, shift: &Tensor) -> Result<Tensor> {
-        apply(&self.layer, x)?.broadcast_mul(gate)?.broadcast_add(shift)
+    /// `x` [n, K, input] with one step's gate and shift [n, 1, out] → [n, K, out], through a ReLU
+    /// where `relu`. For a loaded checkpoint, all but the matmul run as one pass ([`Squashed`]).
+    fn forward(&self, x: &Tensor, gate: &Tensor, shift: &Tensor, relu: bool) -> Result<Tensor> {
+        if let Some(bias) = &self.bias
+            && !x.track_op()
+            && x.device().is_cpu()
+            && x.dtype() == DType::F32
+        {
+            let (n, k, input) = x.dims3()?;
+            let y = x.reshape((n * k, input))?.matmul(&self.layer.transposed()?)?;
+            return y.apply_op3_no_bwd(gate, shift, &Squashed { bias, modes: k, relu })?.reshape((n, k, ()));
+        }
+        let out = apply(&self.layer, x)?.broadcast_mul(gate)?.broadcast_add(shift)?;
+        if relu { out.relu() } else { Ok(out) }
+    }
+}
+
+/// A concat-squash layer after its matmul, in one pass: W·x [n · K, out], gate and shift
+/// [n, 1, out] → ReLU?((W·x + b) ⊙ gate + shift). No backward pass.
+struct Squashed<'a> {
+    bias: &'a [f32],
+    /// The rows of an agent (its modes), which share its gate and shift.
+    modes: usize,
+    relu: bool,
+}
+
+/// [`Squashed`] over its rows.
+struct SquashedRows<'a> {
+    op: &'a Squashed<'a>,
+    y: &'a [f32],
+    gate: &'a [f32],
+    shift: &'a [f32],
+}
+
+impl Kernel for SquashedRows<'_> {
+    type Output = Vec<f32>;
+
+    #[inline(always)]
+    fn run(self) -> Vec<f32> {
+        let Squashed { bias, modes, relu } = *self.op;
+        let width = bias.len();
+        let mut out = vec![0f32; self.y.len()];
+        for (r, (row, y)) in out.chunks_exact_mut(width).zip(self.y.chunks_exact(width)).enumerate() {
+            let agent = r / modes;
+            let (gate, shift) = (&self.gate[agent * width..][..width], &self.shift[agent * width..][..width]);
+            for i in 0..width {
+                let v = (y[i] + bias[i]) * gate[i] + shift[i];
+                row[i] = if relu { v.max(0.0) } else { v };
+            }
+        }
+        out
+    }
+}
+
+impl candle_core::CustomOp3 for Squashed<'_> {
+    fn name(&self) -> &'static str {
+        "concat-squash"
+    }
+
+    fn cpu_fwd(
+        &self,
+        y: &CpuStorage,
+        y_layout: &Layout,
+        gate: &CpuStorage,
+        gate_layout: &Layout,
+        shift: &CpuStorage,
+        shift_layout: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let slice = |s, l| contiguous_f32(self.name(), s, l);
+        let (y, gate, shift) = (slice(y, y_layout)?, slice(gate, gate_layout)?, slice(shift, shift_layout)?);
+        let rows = y.len() / self.bias.len();
+        let out = wide(SquashedRows { op: self, y, gate, shift });
+        Ok((CpuStorage::F32(out), Shape::from((rows, self.bias.len()))))
     }
 }
 
@@ -91,11 +161,9 @@ impl Denoiser {
     /// Noise for `y` [n, K, values] at step `s` (0-based) of those `conditioning` was made for.
     pub fn forward(&self, y: &Tensor, conditioning: &Conditioning, s: usize) -> Result<Tensor> {
         let mut x = y.clone();
+        let last = self.layers.len() - 1;
         for (i, (layer, (gate, shift))) in self.layers.iter().zip(&conditioning.layers).enumerate() {
-            x = layer.forward(&x, &gate.get(s)?, &shift.get(s)?)?;
-            if i + 1 < self.layers.len() {
-                x = x.relu()?;
-            }
+            x = layer.forward(&x, &gate.get(s)?, &shift.get(s)?, i < last)?;
         }
         Ok(x)
     }
@@ -114,6 +182,7 @@ mod tests {
         let trained = Denoiser::new(6, 16, 8, 3, VarBuilder::from_varmap(&varmap, DType::F32, cpu)).unwrap();
         // The same weights as plain tensors, as a checkpoint loads them (the other path).
         let served = Denoiser::new(6, 16, 8, 3, super::super::blocks::served(&varmap)).unwrap();
+        assert!(served.layers.iter().all(|l| l.bias.is_some()) && trained.layers.iter().all(|l| l.bias.is_none()));
         let (n, k) = (5, 4);
         let context = Tensor::randn(0f32, 1.0, (n, 8), cpu).unwrap();
         let y = Tensor::randn(0f32, 1.0, (n, k, 6), cpu).unwrap();

@@ -1,7 +1,7 @@
 //! The GRU of the agent encoder's spatio-temporal branch (paper Sec. III-C), with PyTorch's gate
 //! layout and checkpoint names, that can hold its state over the steps an agent was not seen in.
 
-use super::blocks::{BIAS, Linear, apply, contiguous_f32, exp, matrix, tanh};
+use super::blocks::{BIAS, Kernel, Linear, apply, contiguous_f32, exp, matrix, tanh, wide};
 use candle_core::{DType, Module, Result, Tensor};
 use candle_nn::VarBuilder;
 
@@ -68,6 +68,43 @@ struct Gates<'a> {
     observed: &'a [f32],
 }
 
+/// One step of [`Gates`] over every row: the inputs, the projected state and the state.
+struct Rows<'a> {
+    gates: &'a Gates<'a>,
+    inputs: &'a [f32],
+    projected: &'a [f32],
+    state: &'a [f32],
+}
+
+impl Kernel for Rows<'_> {
+    type Output = Vec<f32>;
+
+    #[inline(always)]
+    fn run(self) -> Vec<f32> {
+        /// The reset, update and candidate parts of a row's 3·w values.
+        fn thirds(s: &[f32], w: usize) -> [&[f32]; 3] {
+            [&s[..w], &s[w..2 * w], &s[2 * w..3 * w]]
+        }
+        let Gates { step, steps: t, width: w, bias, observed } = *self.gates;
+        let sigmoid = |x: f32| 1.0 / (1.0 + exp(-x));
+        let [br, bz, bc] = thirds(bias, w);
+        let mut next = vec![0f32; self.state.len()];
+        for (r, out) in next.chunks_exact_mut(w).enumerate() {
+            let [ir, iz, ic] = thirds(&self.inputs[(r * t + step) * 3 * w..], w);
+            let [gr, gz, gc] = thirds(&self.projected[r * 3 * w..], w);
+            let h = &self.state[r * w..][..w];
+            let seen = observed[r * t + step];
+            for k in 0..w {
+                let reset = sigmoid(ir[k] + gr[k] + br[k]);
+                let update = sigmoid(iz[k] + gz[k] + bz[k]);
+                let candidate = 2.0 * sigmoid(2.0 * (ic[k] + reset * (gc[k] + bc[k]))) - 1.0;
+                out[k] = h[k] + (1.0 - update) * seen * (candidate - h[k]);
+            }
+        }
+        next
+    }
+}
+
 impl candle_core::CustomOp3 for Gates<'_> {
     fn name(&self) -> &'static str {
         "gru-gates"
@@ -82,31 +119,12 @@ impl candle_core::CustomOp3 for Gates<'_> {
         state: &candle_core::CpuStorage,
         state_layout: &candle_core::Layout,
     ) -> Result<(candle_core::CpuStorage, candle_core::Shape)> {
-        /// The reset, update and candidate parts of a row's 3·w values.
-        fn thirds(s: &[f32], w: usize) -> [&[f32]; 3] {
-            [&s[..w], &s[w..2 * w], &s[2 * w..3 * w]]
-        }
         let slice = |s, l| contiguous_f32(self.name(), s, l);
         let (inputs, projected, state) =
             (slice(inputs, inputs_layout)?, slice(projected, projected_layout)?, slice(state, state_layout)?);
-        let (w, t) = (self.width, self.steps);
-        let n = state.len() / w;
-        let sigmoid = |x: f32| 1.0 / (1.0 + exp(-x));
-        let [br, bz, bc] = thirds(self.bias, w);
-        let mut next = vec![0f32; n * w];
-        for (r, out) in next.chunks_exact_mut(w).enumerate() {
-            let [ir, iz, ic] = thirds(&inputs[(r * t + self.step) * 3 * w..], w);
-            let [gr, gz, gc] = thirds(&projected[r * 3 * w..], w);
-            let h = &state[r * w..][..w];
-            let seen = self.observed[r * t + self.step];
-            for k in 0..w {
-                let reset = sigmoid(ir[k] + gr[k] + br[k]);
-                let update = sigmoid(iz[k] + gz[k] + bz[k]);
-                let candidate = 2.0 * sigmoid(2.0 * (ic[k] + reset * (gc[k] + bc[k]))) - 1.0;
-                out[k] = h[k] + (1.0 - update) * seen * (candidate - h[k]);
-            }
-        }
-        Ok((candle_core::CpuStorage::F32(next), candle_core::Shape::from((n, w))))
+        let n = state.len() / self.width;
+        let next = wide(Rows { gates: self, inputs, projected, state });
+        Ok((candle_core::CpuStorage::F32(next), candle_core::Shape::from((n, self.width))))
     }
 }
 

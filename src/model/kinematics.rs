@@ -10,7 +10,7 @@
 //!
 //! Positions are relative to the agent's current position, in the model's frame ([`super::frame`]).
 
-use super::blocks::{Linear, Mlp};
+use super::blocks::{Kernel, Linear, Mlp, wide};
 use candle_core::{D, DType, Result, Tensor};
 use candle_nn::VarBuilder;
 
@@ -142,6 +142,26 @@ impl Kinematics {
     /// + b₁) + b₂ for each row of `u` [n, K, T, 2].
     fn pedestrian_loop(&self, v: &OdeValues, u: &Tensor) -> Result<Tensor> {
         let (n, k, t, _) = u.dims4()?;
+        let controls = u.flatten_all()?.to_vec1::<f32>()?;
+        let out = wide(OdeRows { values: v, controls: &controls, steps: t, dt: self.dt as f32 });
+        Tensor::from_vec(out, (n, k, t, 2), u.device())
+    }
+}
+
+/// [`Kinematics::pedestrian_loop`] over the rows of controls, each `steps` (a_x, a_y) pairs.
+struct OdeRows<'a> {
+    values: &'a OdeValues,
+    controls: &'a [f32],
+    steps: usize,
+    dt: f32,
+}
+
+impl Kernel for OdeRows<'_> {
+    type Output = Vec<f32>;
+
+    #[inline(always)]
+    fn run(self) -> Vec<f32> {
+        let (v, dt) = (self.values, self.dt);
         let hidden = v.b1.len();
         let f = |p: [f32; 2], a: [f32; 2], h: &mut [f32]| {
             h.copy_from_slice(&v.b1);
@@ -151,10 +171,9 @@ impl Kinematics {
             let out = |o: usize| v.b2[o] + dot_relu(h, &v.w2[o * hidden..(o + 1) * hidden]);
             [a[0] + out(0), a[1] + out(1)]
         };
-        let (dt, controls) = (self.dt as f32, u.flatten_all()?.to_vec1::<f32>()?);
         let mut h = vec![0f32; hidden];
-        let mut out = Vec::with_capacity(controls.len());
-        for row in controls.chunks_exact(t * 2) {
+        let mut out = Vec::with_capacity(self.controls.len());
+        for row in self.controls.chunks_exact(self.steps * 2) {
             let mut p = [0f32; 2];
             for a in row.chunks_exact(2) {
                 let a = [a[0], a[1]];
@@ -164,12 +183,13 @@ impl Kinematics {
                 out.extend(p);
             }
         }
-        Tensor::from_vec(out, (n, k, t, 2), u.device())
+        out
     }
 }
 
 /// Σ ReLU(hᵢ)·wᵢ in eight running sums (one sum would wait on each addition in turn; eight are
 /// one vector register's worth, added side by side).
+#[inline(always)]
 fn dot_relu(h: &[f32], w: &[f32]) -> f32 {
     let mut sums = [0f32; 8];
     let (hs, ws) = (h.chunks_exact(8), w.chunks_exact(8));
