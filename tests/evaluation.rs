@@ -50,6 +50,23 @@ fn straight_motion_is_predicted_exactly() {
 }
 
 #[test]
+fn the_error_along_the_horizon_averages_to_min_ade_and_ends_at_min_fde() {
+    let (r, v) = (8.0, 2.5);
+    let circle = track(AgentType::Car, 500, |t| (r * (v / r * t).sin(), r * (1.0 - (v / r * t).cos()), v / r * t, v));
+    let rec = recording(vec![circle]);
+    let set = build_set(&[rec], &SampleConfig::default(), Split { train: vec![], val: vec!["HAND_0001".into()], test: vec![] })
+        .unwrap()
+        .0;
+    let e = evaluate(&set, &ConstantVelocity, SplitName::Val, None).unwrap();
+    let (s, h) = (e.groups[&Group::All].summary().unwrap(), e.horizon[&Group::All].summary().unwrap());
+    assert_eq!((h.agents, h.error.len()), (s.agents, set.config.future));
+    let mean = h.error.iter().sum::<f64>() / h.error.len() as f64;
+    assert!((mean - s.min_ade).abs() < 1e-9 && (h.error[h.error.len() - 1] - s.min_fde).abs() < 1e-9, "{h:?} {s:?}");
+    // Leaving the circle, constant velocity errs more at every step.
+    assert!(h.error.windows(2).all(|w| w[1] > w[0]), "{h:?}");
+}
+
+#[test]
 fn the_filter_follows_a_turn_that_constant_velocity_misses() {
     // A car on a circle of radius 8 m at 2.5 m/s.
     let (r, v) = (8.0, 2.5);

@@ -3,6 +3,7 @@
 //! the report shipped beside a trained model, which needs both, is [`crate::model_report`].
 
 pub mod feasibility;
+pub mod horizon;
 pub mod joint;
 pub mod metrics;
 pub mod probability;
@@ -13,6 +14,7 @@ use crate::sample::{SampleSet, SplitName, bucket_of};
 use crate::scene::Class;
 use crate::{Error, Result};
 use feasibility::Feasibility;
+use horizon::Horizon;
 use joint::{Joint, SceneAgent};
 use metrics::{Accumulator, score};
 use probability::Calibration;
@@ -61,6 +63,8 @@ pub struct Evaluation {
     pub bucket_samples: BTreeMap<usize, usize>,
     /// The same per number of observed history steps (agents that just appeared have few).
     pub by_history: BTreeMap<usize, BTreeMap<Group, Accumulator>>,
+    /// The best-FDE mode's error at each future step, per group ([`horizon`]).
+    pub horizon: BTreeMap<Group, Horizon>,
     /// Mode probabilities per group ([`probability`]).
     pub probability: BTreeMap<Group, Calibration>,
     /// Vehicle modes against the map and the kinematic limits ([`feasibility`]).
@@ -92,6 +96,9 @@ impl Evaluation {
         }
         for (b, n) in o.bucket_samples {
             *self.bucket_samples.entry(b).or_default() += n;
+        }
+        for (g, h) in o.horizon {
+            self.horizon.entry(g).or_default().merge(&h);
         }
         for (g, c) in o.probability {
             self.probability.entry(g).or_default().merge(&c);
@@ -254,6 +261,7 @@ pub fn evaluate_some(
                     }
                     e.buckets.entry(bucket).or_default().entry(g).or_default().add(&s);
                     e.probability.entry(g).or_default().add(&pred.probabilities, &s);
+                    e.horizon.entry(g).or_default().add(&pred.modes[s.best], &agent.future);
                 }
                 let now = agent.history.last().copied().unwrap_or_default();
                 let (position, heading, speed) = ([now[0] as f64, now[1] as f64], now[2] as f64, now[3] as f64);

@@ -3,6 +3,7 @@
 //! and as Markdown for people.
 
 use super::feasibility::FeasibilitySummary;
+use super::horizon::HorizonSummary;
 use super::joint::JointSummary;
 use super::metrics::Summary;
 use super::probability::CalibrationSummary;
@@ -40,6 +41,8 @@ pub struct PredictorReport {
     pub buckets: Vec<BucketRow>,
     /// Per number of observed history steps (1 … T_p).
     pub by_history: BTreeMap<usize, BTreeMap<Group, Summary>>,
+    /// Per group, the best-FDE mode's mean error at each future step.
+    pub horizon: BTreeMap<Group, HorizonSummary>,
     /// brier-minFDE and the reliability of the top-1 probability, per group.
     pub probability: BTreeMap<Group, CalibrationSummary>,
     /// Vehicle modes off the map or beyond the kinematic limits (and the ground truth's floor).
@@ -98,6 +101,7 @@ pub fn predictor_report(name: &str, e: &Evaluation) -> PredictorReport {
         moving: summaries(&e.moving),
         buckets,
         by_history: e.by_history.iter().map(|(n, groups)| (*n, summaries(groups))).collect(),
+        horizon: e.horizon.iter().filter_map(|(g, h)| Some((*g, h.summary()?))).collect(),
         probability: e.probability.iter().filter_map(|(g, c)| Some((*g, c.summary()?))).collect(),
         feasibility: e.feasibility.summary(),
         joint: e.joint.summary(),
@@ -156,6 +160,29 @@ fn history_table(report: &Report) -> String {
             })
             .collect();
         out += &format!("| {n} | {agents} |{cells}\n");
+    }
+    out
+}
+
+/// The best-FDE mode's error at each future step, a row per predictor and group.
+fn horizon_table(report: &Report, shown: &[Group]) -> String {
+    let steps = report.predictors.iter().flat_map(|p| p.horizon.values()).map(|h| h.error.len()).max().unwrap_or(0);
+    if steps == 0 {
+        return String::new();
+    }
+    let names: String = (1..=steps).map(|t| format!(" {t} |")).collect();
+    let mut out = format!(
+        "\nError along the horizon (metres, the best-FDE mode at each future step; minADE is the row's mean, \
+         minFDE its last value):\n\n| method | agents |{names}\n|---|---|{}\n",
+        "---:|".repeat(steps)
+    );
+    for p in &report.predictors {
+        for g in shown {
+            if let Some(h) = p.horizon.get(g) {
+                let cells: String = h.error.iter().map(|e| format!(" {e:.2} |")).collect();
+                out += &format!("| {} | {} |{cells}\n", p.predictor, g.name());
+            }
+        }
     }
     out
 }
@@ -235,6 +262,7 @@ pub fn markdown(report: &Report) -> String {
         out += &format!("\nScored agents standing still over their whole window: {}.\n", still.join(", "));
     }
     out += &extra_tables(report, &shown);
+    out += &horizon_table(report, &shown);
     out += &history_table(report);
     for p in &report.predictors {
         out += &format!("\nTable V layout for `{}` (agents per sample, the ego included):\n\n", p.predictor);

@@ -1,6 +1,6 @@
 //! The report for people: the tables of a [`ModelReport`] as Markdown, in the paper's order.
 
-use super::{ModelReport, Row, component_names};
+use super::{Ladder, ModelReport, component_names};
 use crate::eval::Group;
 use crate::eval::metrics::Summary;
 use crate::eval::report::markdown;
@@ -30,33 +30,33 @@ fn target(group: Group, name: &str, value: f64, limit: f64) -> String {
     format!("| {} | {name} | {value:.3} | ≤ {limit} | {verdict} |\n", group.name())
 }
 
-/// Table III's verdict: the all-agent minFDE from row to row, and whether each step holds or
-/// improves it. Rows repeated with other seeds are one step, at the mean of its seeds.
-fn along_the_rows<'r>(rows: impl IntoIterator<Item = &'r Row>) -> String {
-    let mut steps: Vec<(&str, Vec<f64>)> = Vec::new();
-    for row in rows {
-        let Some(all) = row.groups.get(&Group::All) else { continue };
-        match steps.iter_mut().find(|(name, _)| *name == row.name) {
-            Some((_, fdes)) => fdes.push(all.min_fde),
-            None => steps.push((&row.name, vec![all.min_fde])),
-        }
+/// Table III's verdict: along each ladder the all-agent minFDE from step to step, at the mean
+/// of its seeds (each seed's in brackets where there are several), and whether each step holds
+/// or improves it.
+fn verdicts(ladders: &[Ladder]) -> String {
+    if ladders.is_empty() {
+        return "\nNo setting holds all of the paper's steps, so no step is judged.\n".into();
     }
-    let mean = |f: &[f64]| f.iter().sum::<f64>() / f.len() as f64;
-    let means: Vec<f64> = steps.iter().map(|(_, f)| mean(f)).collect();
-    let holds = means.windows(2).all(|w| w[1] <= w[0]);
-    let verdict = if holds { "holds or improves" } else { "does not always hold or improve (see the rows)" };
-    let shown: Vec<String> = steps
-        .iter()
-        .map(|(_, f)| match f.as_slice() {
-            [one] => format!("{one:.3}"),
-            many => {
-                let each: Vec<String> = many.iter().map(|v| format!("{v:.3}")).collect();
-                format!("{:.3} ({})", mean(many), each.join(" / "))
-            }
-        })
-        .collect();
-    let seeds = if steps.iter().any(|(_, f)| f.len() > 1) { " (the mean over seeds, each seed's in brackets)" } else { "" };
-    format!("\nAll-agent minFDE along the rows{seeds}: {}; each step {verdict}.\n", shown.join(" → "))
+    let mut out = "\nAll-agent minFDE along the paper's steps (vanilla → + map encoder → + type embedding → + kinematics), \
+                   the mean over seeds:\n\n"
+        .to_string();
+    for ladder in ladders {
+        let shown: Vec<String> = ladder
+            .steps
+            .iter()
+            .zip(ladder.means())
+            .map(|(seeds, mean)| match seeds.as_slice() {
+                [_] => format!("{mean:.3}"),
+                many => {
+                    let each: Vec<String> = many.iter().map(|v| format!("{v:.3}")).collect();
+                    format!("{mean:.3} ({})", each.join(" / "))
+                }
+            })
+            .collect();
+        let verdict = if ladder.holds { "holds or improves" } else { "does not always hold or improve" };
+        out += &format!("- {}: {}; each step {verdict}.\n", ladder.setting, shown.join(" → "));
+    }
+    out
 }
 
 /// The report for people.
@@ -106,7 +106,7 @@ pub fn report_markdown(r: &ModelReport) -> String {
                 summary_cells(&a.row.groups)
             );
         }
-        out += &along_the_rows(r.ablations.iter().map(|a| &a.row));
+        out += &verdicts(&r.ladders);
     }
     out += &format!("\n## Table IV: context masking\n\n| polylines hidden [%] {ROW_HEADER}\n|---:|{}\n", "---:|".repeat(9));
     for row in &r.masking {
@@ -153,20 +153,16 @@ pub fn report_markdown(r: &ModelReport) -> String {
 mod tests {
     use super::*;
 
-    fn row(name: &str, min_fde: f64) -> Row {
-        let all = Summary { agents: 1, min_ade: 0.0, min_ade_independent: 0.0, min_fde, miss_rate: 0.0 };
-        Row { name: name.into(), groups: BTreeMap::from([(Group::All, all)]) }
-    }
-
     #[test]
-    fn a_step_of_table_three_is_judged_at_the_mean_of_its_seeds() {
-        let one_seed = [row("a", 0.70), row("b", 0.65)];
-        assert_eq!(along_the_rows(&one_seed), "\nAll-agent minFDE along the rows: 0.700 → 0.650; each step holds or improves.\n");
-        // b is worse than a with the first seed and better on average.
-        let two_seeds = [row("a", 0.70), row("b", 0.72), row("a", 0.70), row("b", 0.60)];
-        let text = along_the_rows(&two_seeds);
-        assert!(text.contains("0.700 (0.700 / 0.700) → 0.660 (0.720 / 0.600); each step holds or improves"), "{text}");
-        let worse = [row("a", 0.60), row("b", 0.62), row("a", 0.64), row("b", 0.63)];
-        assert!(along_the_rows(&worse).contains("does not always hold"));
+    fn each_ladder_is_one_line_with_its_seeds_in_brackets() {
+        let two = Ladder { setting: "ego frame".into(), steps: vec![vec![0.70, 0.72], vec![0.62, 0.64]], holds: true };
+        let one = Ladder { setting: "agent frame".into(), steps: vec![vec![0.60], vec![0.65]], holds: false };
+        let text = verdicts(&[two, one]);
+        assert!(
+            text.contains("- ego frame: 0.710 (0.700 / 0.720) → 0.630 (0.620 / 0.640); each step holds or improves.\n"),
+            "{text}"
+        );
+        assert!(text.contains("- agent frame: 0.600 → 0.650; each step does not always hold or improve.\n"), "{text}");
+        assert!(verdicts(&[]).contains("no step is judged"));
     }
 }

@@ -20,7 +20,10 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+mod ladder;
 mod markdown;
+
+pub use ladder::Ladder;
 
 pub use markdown::report_markdown;
 
@@ -89,6 +92,8 @@ pub struct ModelReport {
     pub ratios_to_ekf: BTreeMap<Group, Ratios>,
     /// Table III, in the order given (vanilla → + map → + type → + kinematics).
     pub ablations: Vec<AblationRow>,
+    /// Table III's verdict: the paper's steps in each setting that has all four.
+    pub ladders: Vec<Ladder>,
     /// Table IV: the model with a share of each sample's polylines hidden.
     pub masking: Vec<Row>,
     /// The model with 1, 2, … denoising steps on the **validation** split, the table that
@@ -143,8 +148,8 @@ pub fn ablation_name(a: &Architecture) -> String {
         (true, PedestrianAxis::Motion) => ", agent frame, pedestrians along their motion",
     };
     let map = match a.map_view {
-        MapView::Scene => String::new(),
-        MapView::Local(n) => format!(", each agent's {n} nearest polylines"),
+        MapView::Local(n) if c.map => format!(", each agent's {n} nearest polylines"),
+        _ => String::new(),
     };
     match a.denoiser_context {
         DenoiserContext::Own => format!("{name}{frame}{map}"),
@@ -244,7 +249,7 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
         .map_or_else(Vec::new, |(_, e)| tempering(e, &on_test));
     let steps_on_val =
         on_val.iter().map(|(steps, e)| Row { name: steps.to_string(), groups: predictor_report(name, e).groups }).collect();
-    let ablations = ablations
+    let rows = ablations
         .iter()
         .map(|t| {
             let label = ablation_name(&t.checkpoint.model.architecture);
@@ -252,6 +257,12 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
             Ok(AblationRow { row: Row { name: label, groups }, model: info(t)? })
         })
         .collect::<Result<Vec<_>>>()?;
+    let minimum: Vec<(&Architecture, f64)> = ablations
+        .iter()
+        .zip(&rows)
+        .filter_map(|(t, row)| Some((&t.checkpoint.model.architecture, row.row.groups.get(&Group::All)?.min_fde)))
+        .collect();
+    let ladders = ladder::ladders(&minimum);
     let count = |which| set.of_split(which).count();
     let table_1 = Report::new(set, hash, SplitName::Test, count(SplitName::Test), predictors.into());
     Ok(ModelReport {
@@ -267,7 +278,8 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
         },
         table_1,
         ratios_to_ekf,
-        ablations,
+        ablations: rows,
+        ladders,
         masking,
         steps_on_val,
         temperature,
