@@ -121,6 +121,7 @@ fn the_model_report_holds_every_table() {
     assert_eq!(report.table_1.predictors.len(), 3);
     assert_eq!(report.masking.len(), 5);
     assert_eq!(report.ablations[0].row.name, "vanilla (LED)");
+    assert!(report.ablations[0].feasibility.is_some(), "each ablation's vehicle modes are checked against the map");
     let all = &report.ratios_to_ekf[&Group::All];
     assert!(all.min_fde.is_finite() && all.min_fde > 0.0);
     assert!(report.model.parameters > 0 && report.model.weights_bytes > 4 * report.model.parameters as u64);
@@ -133,12 +134,16 @@ fn the_model_report_holds_every_table() {
     assert_eq!(tempered.before.ece, given.ece);
     assert!((0.25..=4.0).contains(&tempered.temperature));
     let text = report_markdown(&report);
-    let parts = ["Table I", "Table III", "Table IV", "Table V", "| 100 |", "the command", "minFDE along the rows"];
+    // One ablation is no ladder of the paper's steps: shown, not judged.
+    assert!(report.ladders.is_empty());
+    let parts = ["Table I", "Table III", "Table IV", "Table V", "| 100 |", "the command", "no step is judged"];
     let new = [
         "brier-minFDE",
         "Feasibility of vehicle modes",
         "minJFDE",
         "By observed history steps",
+        "Error along the horizon",
+        "beyond the limits [%] |",
         "| pedestrian | MR |",
         "tempered on the validation split",
     ];

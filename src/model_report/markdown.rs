@@ -93,12 +93,21 @@ pub fn report_markdown(r: &ModelReport) -> String {
     }
     if !r.ablations.is_empty() {
         out += &format!(
-            "\n## Table III: ablations\n\n| model | seed | budget | minutes {ROW_HEADER}\n|---|---:|---|---:|{}\n",
-            "---:|".repeat(9)
+            "\n## Table III: ablations\n\nThe last two columns: vehicle modes whose box meets a hard polyline, and beyond μg \
+             or the curvature limit, percent (the ground truth's {}).\n\n\
+             | model | seed | budget | minutes {ROW_HEADER} off the map [%] | beyond the limits [%] |\n|---|---:|---|---:|{}\n",
+            r.table_1
+                .predictors
+                .first()
+                .and_then(|p| p.feasibility.as_ref())
+                .map_or("–".into(), |f| format!("{:.1} and {:.1}", f.truth_off_map, f.truth_beyond_limits)),
+            "---:|".repeat(11)
         );
         for a in &r.ablations {
+            let feasible =
+                a.feasibility.as_ref().map_or(" – | – |".into(), |f| format!(" {:.1} | {:.1} |", f.off_map, f.beyond_limits));
             out += &format!(
-                "| {} | {} | {} | {:.1} |{}\n",
+                "| {} | {} | {} | {:.1} |{}{feasible}\n",
                 a.row.name,
                 a.model.seed,
                 budget(&a.model.training, d.train_samples),

@@ -5,6 +5,7 @@
 //! reproduce it.
 
 use crate::baselines::{ConstantVelocity, Ekf};
+use crate::eval::feasibility::FeasibilitySummary;
 use crate::eval::metrics::Summary;
 use crate::eval::probability::{CalibrationSummary, temperature};
 use crate::eval::report::{PredictorReport, Report, predictor_report};
@@ -79,6 +80,8 @@ pub struct Row {
 #[derive(Serialize)]
 pub struct AblationRow {
     pub row: Row,
+    /// The feasibility of its vehicle modes: what the kinematic layers are for.
+    pub feasibility: Option<FeasibilitySummary>,
     pub model: ModelInfo,
 }
 
@@ -253,8 +256,9 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
         .iter()
         .map(|t| {
             let label = ablation_name(&t.checkpoint.model.architecture);
-            let groups = scored(set, &ModelPredictor::new(&t.model, &label))?.groups;
-            Ok(AblationRow { row: Row { name: label, groups }, model: info(t)? })
+            let report = scored(set, &ModelPredictor::new(&t.model, &label))?;
+            let row = Row { name: label, groups: report.groups };
+            Ok(AblationRow { row, feasibility: report.feasibility, model: info(t)? })
         })
         .collect::<Result<Vec<_>>>()?;
     let minimum: Vec<(&Architecture, f64)> = ablations
