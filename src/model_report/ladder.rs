@@ -67,6 +67,12 @@ pub fn ladders(rows: &[(&Architecture, f64)]) -> Vec<Ladder> {
 
 /// The frame, the view of the map and the context of `a`, spelt out.
 pub fn setting_name(a: &Architecture) -> String {
+    let (frame, map, context) = setting_parts(a);
+    [Some(frame), Some(map), context].into_iter().flatten().collect::<Vec<_>>().join(", ")
+}
+
+/// The frame, the view of the map and (when not LED's own) the denoiser's context.
+pub fn setting_parts(a: &Architecture) -> (String, String, Option<String>) {
     let frame = match (a.agent_frame, a.pedestrian_axis) {
         (false, _) => "ego frame",
         (true, PedestrianAxis::Heading) => "agent frame",
@@ -76,11 +82,8 @@ pub fn setting_name(a: &Architecture) -> String {
         MapView::Scene => "the scene's polylines".to_string(),
         MapView::Local(n) => format!("each agent's {n} nearest polylines"),
     };
-    let context = match a.denoiser_context {
-        DenoiserContext::Own => "",
-        DenoiserContext::Shared => ", shared context",
-    };
-    format!("{frame}, {map}{context}")
+    let context = (a.denoiser_context == DenoiserContext::Shared).then(|| "shared context".to_string());
+    (frame.to_string(), map, context)
 }
 
 #[cfg(test)]
@@ -124,5 +127,22 @@ mod tests {
         assert_eq!(found[1].setting, "agent frame, each agent's 8 nearest polylines");
         assert_eq!(found[1].steps, [vec![0.66], vec![0.62], vec![0.63], vec![0.58]]);
         assert!(!found[1].holds, "+ type is worse than + map");
+    }
+
+    #[test]
+    fn a_row_is_named_by_its_steps_and_what_differs_from_the_papers_setting() {
+        use super::super::ablation_name;
+        assert_eq!(ablation_name(&arch(0, false, MapView::Scene)), "vanilla (LED)");
+        // A row without a map names no view of it.
+        assert_eq!(ablation_name(&arch(0, true, MapView::Local(8))), "vanilla (LED), agent frame");
+        let motion = Architecture { pedestrian_axis: PedestrianAxis::Motion, ..arch(3, true, MapView::Scene) };
+        assert_eq!(ablation_name(&motion), "+ kinematics (full), agent frame, pedestrians along their motion");
+        assert_eq!(
+            ablation_name(&arch(1, true, MapView::Local(8))),
+            "+ map encoder, agent frame, each agent's 8 nearest polylines"
+        );
+        let shared = Architecture { denoiser_context: DenoiserContext::Shared, ..arch(3, false, MapView::Scene) };
+        assert_eq!(ablation_name(&shared), "+ kinematics (full), shared context");
+        assert_eq!(setting_name(&shared), "ego frame, the scene's polylines, shared context");
     }
 }

@@ -11,7 +11,7 @@ use crate::eval::probability::{CalibrationSummary, temperature};
 use crate::eval::report::{PredictorReport, Report, predictor_report};
 use crate::eval::{Evaluation, Group, evaluate};
 use crate::model::predictor::ModelPredictor;
-use crate::model::{Architecture, Components, DenoiserContext, MapView, ParkDiffusion, PedestrianAxis};
+use crate::model::{Architecture, Components, MapView, ParkDiffusion};
 use crate::predict::Predictor;
 use crate::sample::{SampleSet, SplitName};
 use crate::train::TrainConfig;
@@ -134,8 +134,9 @@ fn tempering(val: &Evaluation, test: &Evaluation) -> Vec<Tempering> {
         .collect()
 }
 
-/// The Table III name of an architecture: its components, the agent frame when it is on, and
-/// the denoiser's context when it is not LED's own.
+/// The Table III name of an architecture: its components, then what differs from the paper's
+/// setting ([`ladder::setting_parts`]): the agent frame, a local view of the map (when there is
+/// a map to view) and the shared context.
 pub fn ablation_name(a: &Architecture) -> String {
     let c = a.components;
     let name = match (c.map, c.types, c.kinematics) {
@@ -145,19 +146,9 @@ pub fn ablation_name(a: &Architecture) -> String {
         (true, true, true) => "+ kinematics (full)",
         _ => "other components",
     };
-    let frame = match (a.agent_frame, a.pedestrian_axis) {
-        (false, _) => "",
-        (true, PedestrianAxis::Heading) => ", agent frame",
-        (true, PedestrianAxis::Motion) => ", agent frame, pedestrians along their motion",
-    };
-    let map = match a.map_view {
-        MapView::Local(n) if c.map => format!(", each agent's {n} nearest polylines"),
-        _ => String::new(),
-    };
-    match a.denoiser_context {
-        DenoiserContext::Own => format!("{name}{frame}{map}"),
-        DenoiserContext::Shared => format!("{name}{frame}{map}, shared context"),
-    }
+    let (frame, map, context) = ladder::setting_parts(a);
+    let differs = [a.agent_frame.then_some(frame), (c.map && a.map_view != MapView::Scene).then_some(map), context];
+    std::iter::once(name.to_string()).chain(differs.into_iter().flatten()).collect::<Vec<_>>().join(", ")
 }
 
 fn info(t: &Trained) -> Result<ModelInfo> {
