@@ -145,9 +145,10 @@ mod tests {
     use crate::model::Architecture;
     use crate::sample::{SampleConfig, Split, build_set};
     use crate::sim::{SimConfig, simulate_recording};
-    use candle_core::DType;
-    use candle_nn::{VarBuilder, VarMap};
+    use candle_nn::VarMap;
     use rand::SeedableRng;
+
+    const SEED: u64 = 1;
 
     #[test]
     fn shards_weighted_by_their_scored_agents_give_the_whole_batch_loss_and_gradient() {
@@ -159,8 +160,11 @@ mod tests {
             model: Architecture { dim: 16, heads: 2, hidden: 32, modes: 3, ..Default::default() },
             ..Default::default()
         };
+        // Seeded weights, so that every run compares the same gradients.
         let varmap = VarMap::new();
-        let model = ParkDiffusion::new(cfg.model(&set), VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).unwrap();
+        let (vb, hints) = super::super::init::builder(&varmap, &Device::Cpu);
+        let model = ParkDiffusion::new(cfg.model(&set), vb).unwrap();
+        super::super::init::reseed(&varmap, &hints, SEED).unwrap();
         // Samples of different sizes, so that the shards are padded differently and hold different
         // numbers of scored agents.
         let mut chunk: Vec<&Sample> = Vec::new();
