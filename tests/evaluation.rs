@@ -108,3 +108,62 @@ fn the_once_protocol_scores_each_agent_once_per_window_start() {
     assert_eq!(once + repeated, every);
     assert!(every > once, "agents appear in several samples of a window start");
 }
+
+/// Constant velocity with every point pushed 0.3 m sideways, one way and the other in turn: a
+/// zig-zag no car can drive (0.6 m back and forth every 0.4 s is about 7.5 m/s² and more).
+struct ZigZag;
+
+impl parkdiffusion::predict::Predictor for ZigZag {
+    fn name(&self) -> String {
+        "zig-zag".into()
+    }
+
+    fn predict(
+        &self,
+        set: &parkdiffusion::sample::SampleSet,
+        sample: &parkdiffusion::sample::Sample,
+    ) -> parkdiffusion::Result<Vec<parkdiffusion::predict::AgentPrediction>> {
+        let mut out = ConstantVelocity.predict(set, sample)?;
+        for p in out.iter_mut().flat_map(|a| &mut a.modes).flat_map(|m| m.iter_mut().enumerate()) {
+            p.1[1] += if p.0 % 2 == 0 { 0.3 } else { -0.3 };
+        }
+        Ok(out)
+    }
+}
+
+#[test]
+fn held_to_mu_g_leaves_drivable_paths_and_pedestrians_alone_and_irons_out_a_zig_zag() {
+    use parkdiffusion::eval::feasibility::beyond_limits;
+    use parkdiffusion::eval::held::Held;
+    use parkdiffusion::predict::Predictor;
+    let car = track(AgentType::Car, 400, |t| (2.0 * t, 0.0, 0.0, 2.0));
+    let walker = track(AgentType::Pedestrian, 400, |t| (5.0, -8.0 + 1.2 * t, std::f64::consts::FRAC_PI_2, 1.2));
+    let split = Split { train: vec![], val: vec!["HAND_0001".into()], test: vec![] };
+    let set = build_set(&[recording(vec![car, walker])], &SampleConfig::default(), split).unwrap().0;
+    let dt = set.config.dt;
+    let (mut cars, mut walkers) = (0, 0);
+    for sample in &set.samples {
+        let (plain, held) =
+            (ConstantVelocity.predict(&set, sample).unwrap(), Held { inner: &ConstantVelocity }.predict(&set, sample).unwrap());
+        let (zig, ironed) = (ZigZag.predict(&set, sample).unwrap(), Held { inner: &ZigZag }.predict(&set, sample).unwrap());
+        for (j, agent) in sample.agents.iter().enumerate() {
+            let now = agent.history.last().unwrap();
+            let (from, v0) = ([now[0] as f64, now[1] as f64], [(now[2].cos() * now[3]) as f64, (now[2].sin() * now[3]) as f64]);
+            let gap = |a: &[[f32; 2]], b: &[[f32; 2]]| {
+                a.iter().zip(b).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0f32, f32::max)
+            };
+            // Uniform motion is a point mass's path already.
+            assert!(gap(&plain[j].modes[0], &held[j].modes[0]) < 1e-4);
+            if agent.agent_type == AgentType::Pedestrian {
+                walkers += 1;
+                assert_eq!(zig[j], ironed[j], "pedestrians are not point masses");
+            } else {
+                cars += 1;
+                assert!(beyond_limits(&zig[j].modes[0], from, v0, dt), "the zig-zag is beyond μg");
+                assert!(!beyond_limits(&ironed[j].modes[0], from, v0, dt), "held, it is not");
+                assert_eq!(ironed[j].probabilities, zig[j].probabilities);
+            }
+        }
+    }
+    assert!(cars > 10 && walkers > 10, "{cars} cars, {walkers} walkers");
+}

@@ -114,7 +114,8 @@ fn the_model_report_holds_every_table() {
         Trained { dir, model, checkpoint }
     };
     let full = load(base.join("full"), &tiny_training());
-    let ablations = [load(base.join("vanilla"), &vanilla)];
+    let (model, checkpoint) = load_model(&full.dir).unwrap();
+    let ablations = [load(base.join("vanilla"), &vanilla), Trained { dir: full.dir.clone(), model, checkpoint }];
     assert!(build(&set, "other", &full, &ablations, vec![]).is_err(), "a model trained on other data is refused");
 
     let report = build(&set, "hash", &full, &ablations, vec!["the command".into()]).unwrap();
@@ -122,6 +123,11 @@ fn the_model_report_holds_every_table() {
     assert_eq!(report.masking.len(), 5);
     assert_eq!(report.ablations[0].row.name, "vanilla (LED)");
     assert!(report.ablations[0].feasibility.is_some(), "each ablation's vehicle modes are checked against the map");
+    // A row without kinematic layers is scored once more with its vehicles held to μg; a row with
+    // them holds its own.
+    let held = report.ablations[0].held.as_ref().expect("the vanilla row held to μg");
+    assert_eq!(held.groups[&Group::All].agents, report.ablations[0].row.groups[&Group::All].agents);
+    assert!(report.ablations[1].held.is_none());
     let all = &report.ratios_to_ekf[&Group::All];
     assert!(all.min_fde.is_finite() && all.min_fde > 0.0);
     assert!(report.model.parameters > 0 && report.model.weights_bytes > 4 * report.model.parameters as u64);
@@ -135,7 +141,7 @@ fn the_model_report_holds_every_table() {
     assert!((0.25..=4.0).contains(&tempered.temperature));
     let text = report_markdown(&report);
     // One ablation is no ladder of the paper's steps: shown, not judged.
-    assert!(report.ladders.is_empty());
+    assert!(report.ladders.is_empty() && report.ladders_held.is_empty());
     let parts = ["Table I", "Table III", "Table IV", "Table V", "| 100 |", "the command", "no step is judged"];
     let new = [
         "brier-minFDE",
@@ -144,6 +150,7 @@ fn the_model_report_holds_every_table() {
         "By observed history steps",
         "Error along the horizon",
         "beyond the limits [%] |",
+        "held to ‖a‖ ≤ μg after the fact",
         "| pedestrian | MR |",
         "tempered on the validation split",
     ];

@@ -4,6 +4,7 @@
 use super::data::samples_of;
 use parkdiffusion::baselines::{ConstantVelocity, Ekf};
 use parkdiffusion::data::Source;
+use parkdiffusion::eval::held::Held;
 use parkdiffusion::eval::report::{Report, markdown, predictor_report};
 use parkdiffusion::eval::{Scope, evaluate_some};
 use parkdiffusion::model::ParkDiffusion;
@@ -14,11 +15,12 @@ use parkdiffusion::{Error, Result};
 use std::path::PathBuf;
 
 /// How the model predicts: K and the denoising steps (the trained values by default), and the
-/// percentage of polylines hidden.
+/// percentage of polylines hidden; whether every predictor is scored held to μg as well.
 pub struct Inference {
     pub modes: Option<usize>,
     pub steps: Option<usize>,
     pub hide_percent: f64,
+    pub held: bool,
 }
 
 fn model_predictor<'a>(m: &'a ParkDiffusion, how: &Inference) -> Result<ModelPredictor<'a>> {
@@ -68,9 +70,11 @@ pub fn run(
     let mut dump_file = dump.as_ref().map(|p| parkdiffusion::error::create_file(p)).transpose()?;
     let mut reports = Vec::new();
     let mut count = 0;
-    for p in &predictors {
+    let held: Vec<Held> = predictors.iter().filter(|_| how.held).map(|p| Held { inner: p.as_ref() }).collect();
+    let all = predictors.iter().map(|p| p.as_ref()).chain(held.iter().map(|h| h as &dyn Predictor));
+    for p in all {
         let out = dump_file.as_mut().map(|f| f as &mut dyn std::io::Write);
-        let e = evaluate_some(&set, p.as_ref(), scope, out, &Default::default())?;
+        let e = evaluate_some(&set, p, scope, out, &Default::default())?;
         count = e.samples;
         reports.push(predictor_report(&p.name(), &e));
     }

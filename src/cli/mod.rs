@@ -213,6 +213,10 @@ enum Command {
         /// Denoising steps (default: the trained leapfrog steps).
         #[arg(long)]
         steps: Option<usize>,
+        /// Score every predictor a second time with its vehicles' and cyclists' modes held to
+        /// ||a|| <= 0.7 g after the fact, the bound of the model's kinematic layers.
+        #[arg(long)]
+        held: bool,
         #[command(flatten)]
         source: parkdiffusion::data::Source,
         /// A sample cache written by `samples` (instead of --data).
@@ -251,9 +255,9 @@ pub fn run(cli: Cli) -> Result<()> {
             train::run(&source, samples, &out, config.as_deref(), seed, resume)
         }
         Command::Fold { data, config, out, json } => fold::run(&data, config.as_deref(), &out, Output(json.as_deref())),
-        Command::Eval { predictor, model, hide_polylines, modes, steps, source, samples, split, protocol, json, dump } => {
+        Command::Eval { predictor, model, hide_polylines, modes, steps, held, source, samples, split, protocol, json, dump } => {
             let scope = parkdiffusion::eval::Scope { split, limit: None, protocol };
-            let how = eval::Inference { modes, steps, hide_percent: hide_polylines };
+            let how = eval::Inference { modes, steps, hide_percent: hide_polylines, held };
             eval::run(&predictor, model, how, &source, samples, scope, json, dump)
         }
     }

@@ -3,6 +3,7 @@
 //! the report shipped beside a trained model, which needs both, is [`crate::model_report`].
 
 pub mod feasibility;
+pub mod held;
 pub mod horizon;
 pub mod joint;
 pub mod metrics;

@@ -2,6 +2,7 @@
 
 use super::{Ladder, ModelReport, component_names};
 use crate::eval::Group;
+use crate::eval::feasibility::FeasibilitySummary;
 use crate::eval::metrics::Summary;
 use crate::eval::report::markdown;
 use crate::train::TrainConfig;
@@ -30,16 +31,21 @@ fn target(group: Group, name: &str, value: f64, limit: f64) -> String {
     format!("| {} | {name} | {value:.3} | ≤ {limit} | {verdict} |\n", group.name())
 }
 
+fn feasible_cells(f: Option<&FeasibilitySummary>) -> String {
+    f.map_or(" – | – |".into(), |f| format!(" {:.1} | {:.1} |", f.off_map, f.beyond_limits))
+}
+
 /// Table III's verdict: along each ladder the all-agent minFDE from step to step, at the mean
 /// of its seeds (each seed's in brackets where there are several), and whether each step holds
-/// or improves it.
-fn verdicts(ladders: &[Ladder]) -> String {
+/// or improves it; `how` says which figures the ladders hold.
+fn verdicts(ladders: &[Ladder], how: &str) -> String {
     if ladders.is_empty() {
         return "\nNo setting holds all of the paper's steps, so no step is judged.\n".into();
     }
-    let mut out = "\nAll-agent minFDE along the paper's steps (vanilla → + map encoder → + type embedding → + kinematics), \
-                   the mean over seeds:\n\n"
-        .to_string();
+    let mut out = format!(
+        "\nAll-agent minFDE along the paper's steps (vanilla → + map encoder → + type embedding → + kinematics), \
+         {how}the mean over seeds:\n\n"
+    );
     for ladder in ladders {
         let shown: Vec<String> = ladder
             .steps
@@ -57,6 +63,31 @@ fn verdicts(ladders: &[Ladder]) -> String {
         out += &format!("- {}: {}; each step {verdict}.\n", ladder.setting, shown.join(" → "));
     }
     out
+}
+
+/// The rows without kinematic layers once more, their vehicles' and cyclists' modes held to μg
+/// after the fact, and the ladders judged with them.
+fn held_rows(r: &ModelReport) -> String {
+    let held: Vec<_> = r.ablations.iter().filter_map(|a| Some((a, a.held.as_ref()?))).collect();
+    if held.is_empty() {
+        return String::new();
+    }
+    let mut out = format!(
+        "\nThe rows without kinematic layers, their vehicles' and cyclists' modes held to ‖a‖ ≤ μg after the fact \
+         (the bound the kinematic layers put on their own; it leaves curvature alone):\n\n\
+         | model | seed {ROW_HEADER} off the map [%] | beyond the limits [%] |\n|---|---:|{}\n",
+        "---:|".repeat(11)
+    );
+    for (a, h) in held {
+        out += &format!(
+            "| {} | {} |{}{}\n",
+            a.row.name,
+            a.model.seed,
+            summary_cells(&h.groups),
+            feasible_cells(h.feasibility.as_ref())
+        );
+    }
+    out + &verdicts(&r.ladders_held, "the rows without kinematic layers held to μg, ")
 }
 
 /// The report for people.
@@ -104,18 +135,18 @@ pub fn report_markdown(r: &ModelReport) -> String {
             "---:|".repeat(11)
         );
         for a in &r.ablations {
-            let feasible =
-                a.feasibility.as_ref().map_or(" – | – |".into(), |f| format!(" {:.1} | {:.1} |", f.off_map, f.beyond_limits));
             out += &format!(
-                "| {} | {} | {} | {:.1} |{}{feasible}\n",
+                "| {} | {} | {} | {:.1} |{}{}\n",
                 a.row.name,
                 a.model.seed,
                 budget(&a.model.training, d.train_samples),
                 a.model.training_seconds / 60.0,
-                summary_cells(&a.row.groups)
+                summary_cells(&a.row.groups),
+                feasible_cells(a.feasibility.as_ref())
             );
         }
-        out += &verdicts(&r.ladders);
+        out += &verdicts(&r.ladders, "");
+        out += &held_rows(r);
     }
     out += &format!("\n## Table IV: context masking\n\n| polylines hidden [%] {ROW_HEADER}\n|---:|{}\n", "---:|".repeat(9));
     for row in &r.masking {
@@ -166,12 +197,12 @@ mod tests {
     fn each_ladder_is_one_line_with_its_seeds_in_brackets() {
         let two = Ladder { setting: "ego frame".into(), steps: vec![vec![0.70, 0.72], vec![0.62, 0.64]], holds: true };
         let one = Ladder { setting: "agent frame".into(), steps: vec![vec![0.60], vec![0.65]], holds: false };
-        let text = verdicts(&[two, one]);
+        let text = verdicts(&[two, one], "");
         assert!(
             text.contains("- ego frame: 0.710 (0.700 / 0.720) → 0.630 (0.620 / 0.640); each step holds or improves.\n"),
             "{text}"
         );
         assert!(text.contains("- agent frame: 0.600 → 0.650; each step does not always hold or improve.\n"), "{text}");
-        assert!(verdicts(&[]).contains("no step is judged"));
+        assert!(verdicts(&[], "").contains("no step is judged"));
     }
 }

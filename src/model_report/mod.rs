@@ -6,6 +6,7 @@
 
 use crate::baselines::{ConstantVelocity, Ekf};
 use crate::eval::feasibility::FeasibilitySummary;
+use crate::eval::held::Held;
 use crate::eval::metrics::Summary;
 use crate::eval::probability::{CalibrationSummary, temperature};
 use crate::eval::report::{PredictorReport, Report, predictor_report};
@@ -82,7 +83,16 @@ pub struct AblationRow {
     pub row: Row,
     /// The feasibility of its vehicle modes: what the kinematic layers are for.
     pub feasibility: Option<FeasibilitySummary>,
+    /// For a model without kinematic layers, its figures with the vehicles' and cyclists' modes
+    /// held to μg after the fact ([`crate::eval::held`]); a model with them holds its own.
+    pub held: Option<HeldRow>,
     pub model: ModelInfo,
+}
+
+#[derive(Serialize)]
+pub struct HeldRow {
+    pub groups: BTreeMap<Group, Summary>,
+    pub feasibility: Option<FeasibilitySummary>,
 }
 
 #[derive(Serialize)]
@@ -97,6 +107,9 @@ pub struct ModelReport {
     pub ablations: Vec<AblationRow>,
     /// Table III's verdict: the paper's steps in each setting that has all four.
     pub ladders: Vec<Ladder>,
+    /// The same with the rows without kinematic layers held to μg: whether the kinematic step
+    /// costs more than holding the modes to what a car can do.
+    pub ladders_held: Vec<Ladder>,
     /// Table IV: the model with a share of each sample's polylines hidden.
     pub masking: Vec<Row>,
     /// The model with 1, 2, … denoising steps on the **validation** split, the table that
@@ -247,17 +260,26 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
         .iter()
         .map(|t| {
             let label = ablation_name(&t.checkpoint.model.architecture);
-            let report = scored(set, &ModelPredictor::new(&t.model, &label))?;
+            let model = ModelPredictor::new(&t.model, &label);
+            let report = scored(set, &model)?;
+            let held = (!t.checkpoint.model.architecture.components.kinematics)
+                .then(|| scored(set, &Held { inner: &model }).map(|h| HeldRow { groups: h.groups, feasibility: h.feasibility }))
+                .transpose()?;
             let row = Row { name: label, groups: report.groups };
-            Ok(AblationRow { row, feasibility: report.feasibility, model: info(t)? })
+            Ok(AblationRow { row, feasibility: report.feasibility, held, model: info(t)? })
         })
         .collect::<Result<Vec<_>>>()?;
-    let minimum: Vec<(&Architecture, f64)> = ablations
-        .iter()
-        .zip(&rows)
-        .filter_map(|(t, row)| Some((&t.checkpoint.model.architecture, row.row.groups.get(&Group::All)?.min_fde)))
-        .collect();
-    let ladders = ladder::ladders(&minimum);
+    let minimum = |held: bool| -> Vec<(&Architecture, f64)> {
+        ablations
+            .iter()
+            .zip(&rows)
+            .filter_map(|(t, row)| {
+                let groups = row.held.as_ref().filter(|_| held).map_or(&row.row.groups, |h| &h.groups);
+                Some((&t.checkpoint.model.architecture, groups.get(&Group::All)?.min_fde))
+            })
+            .collect()
+    };
+    let (ladders, ladders_held) = (ladder::ladders(&minimum(false)), ladder::ladders(&minimum(true)));
     let count = |which| set.of_split(which).count();
     let table_1 = Report::new(set, hash, SplitName::Test, count(SplitName::Test), predictors.into());
     Ok(ModelReport {
@@ -275,6 +297,7 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
         ratios_to_ekf,
         ablations: rows,
         ladders,
+        ladders_held,
         masking,
         steps_on_val,
         temperature,
