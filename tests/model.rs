@@ -34,10 +34,12 @@ fn model(set: &SampleSet) -> (VarMap, ParkDiffusion) {
     built(tiny(set))
 }
 
+/// A model of `config` with its weights drawn from [`SEED`]: the same test on every run.
 fn built(config: Config) -> (VarMap, ParkDiffusion) {
     let varmap = VarMap::new();
-    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+    let (vb, hints) = parkdiffusion::train::init::builder(&varmap, &Device::Cpu);
     let m = ParkDiffusion::new(config, vb).unwrap();
+    parkdiffusion::train::init::reseed(&varmap, &hints, SEED).unwrap();
     (varmap, m)
 }
 
@@ -103,9 +105,7 @@ fn padded_history_steps_cannot_change_any_output() {
     let mut motion = tiny(&set);
     (motion.architecture.agent_frame, motion.architecture.pedestrian_axis) = (true, PedestrianAxis::Motion);
     for config in [tiny(&set), motion, tiny_local(&set)] {
-        let varmap = VarMap::new();
-        let m = ParkDiffusion::new(config, VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu)).unwrap();
-        padded_steps_change_nothing(&set, &m);
+        padded_steps_change_nothing(&set, &built(config).1);
     }
 }
 
@@ -228,10 +228,7 @@ fn every_gradient_matches_the_change_of_the_loss_along_it() {
     for view in [MapView::Scene, MapView::Local(4)] {
         let mut cfg = tiny(&set);
         cfg.architecture.map_view = view;
-        let varmap = VarMap::new();
-        let (vb, hints) = parkdiffusion::train::init::builder(&varmap, &Device::Cpu);
-        let m = ParkDiffusion::new(cfg, vb).unwrap();
-        parkdiffusion::train::init::reseed(&varmap, &hints, SEED).unwrap();
+        let (varmap, m) = built(cfg);
         let stages: [&dyn Fn() -> Tensor; 2] =
             [&|| m.denoising_loss(&b, &t, &noise).unwrap(), &|| m.proposal_loss(&b, &LossWeights::default()).unwrap()];
         let named: Vec<(String, Var)> = varmap.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.clone())).collect();
