@@ -49,7 +49,7 @@ impl ParkDiffusion {
 
     /// Stage 2 (denoiser frozen by the caller), LED's loss plus the paper's cross-entropy:
     /// `distance` × the smallest over K of the step-weighted mean distance to the ground truth
-    /// (weights from 2.0 at the first step down to 0.1 at the last), `variance` × the uncertainty
+    /// (weights `steps`, LED's from 2.0 at the first step down to 0.1 at the last), `variance` × the uncertainty
     /// term exp(−logvar)·d̄ + logvar (d̄ the mean distance over modes and steps), and
     /// `probability` × the cross-entropy of the mode probabilities against the best mode.
     pub fn proposal_loss(&self, b: &Batch, weights: &LossWeights) -> Result<Tensor> {
@@ -63,7 +63,8 @@ impl ParkDiffusion {
         let (bs, a, k, t, _) = refined.dims5()?;
         let truth = Self::truth(b, &present)?.unsqueeze(2)?;
         let distance = (refined.broadcast_sub(&truth)?.sqr()?.sum(D::Minus1)? + 1e-9)?.sqrt()?;
-        let w: Vec<f32> = (0..t).map(|i| (2.0 - 1.9 * i as f64 / (t - 1).max(1) as f64) as f32).collect();
+        let [first, last] = weights.steps;
+        let w: Vec<f32> = (0..t).map(|i| (first + (last - first) * i as f64 / (t - 1).max(1) as f64) as f32).collect();
         let steps = Tensor::from_vec(w, t, refined.device())?;
         let per_mode = distance.broadcast_mul(&steps)?.mean(D::Minus1)?;
         let best = per_mode.min(D::Minus1)?;

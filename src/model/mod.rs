@@ -165,9 +165,13 @@ impl Config {
 
 /// The weights of the stage-2 loss (LED's, plus the paper's cross-entropy).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct LossWeights {
     /// The min-over-K step-weighted distance (LED: 50).
     pub distance: f64,
+    /// The weight of that distance at the first future step and at the last, linear between
+    /// (LED: 2.0 and 0.1, most on the near future). The best mode is the one nearest under them.
+    pub steps: [f64; 2],
     /// The uncertainty term exp(−logvar)·d̄ + logvar (LED: 1).
     pub variance: f64,
     /// The cross-entropy of the mode probabilities against the best mode.
@@ -176,7 +180,7 @@ pub struct LossWeights {
 
 impl Default for LossWeights {
     fn default() -> LossWeights {
-        LossWeights { distance: 50.0, variance: 1.0, probability: 1.0 }
+        LossWeights { distance: 50.0, steps: [2.0, 0.1], variance: 1.0, probability: 1.0 }
     }
 }
 
@@ -335,6 +339,13 @@ fn with_rows(base: &Tensor, rows: &[u32], replacement: impl FnOnce(&Tensor) -> R
 mod tests {
     use super::*;
     use candle_core::Device;
+
+    #[test]
+    fn a_loss_written_before_its_step_weights_were_stated_reads_leds() {
+        let w: LossWeights = serde_json::from_str(r#"{"distance": 50.0, "variance": 1.0, "probability": 1.0}"#).unwrap();
+        assert_eq!(w, LossWeights::default());
+        assert_eq!(w.steps, [2.0, 0.1]);
+    }
 
     #[test]
     fn with_rows_replaces_just_those_rows_in_order_and_skips_the_work_when_there_are_none() {
