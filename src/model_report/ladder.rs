@@ -5,7 +5,8 @@
 //! holds all four steps; rows of other settings are variants, shown but not judged. A step
 //! repeated with other seeds is judged at the mean of its seeds.
 
-use crate::model::{Architecture, Components, DenoiserContext, MapView, PedestrianAxis};
+use crate::model::{Architecture, Components, DenoiserContext, LossWeights, MapView, PedestrianAxis};
+use crate::train::TrainConfig;
 use serde::Serialize;
 
 /// The paper's steps, in order.
@@ -33,27 +34,29 @@ impl Ladder {
 }
 
 /// Whether a row of `step` in setting `row` belongs to the ladder of setting `ladder`: the same
-/// frame and context, and the same view of the map unless the row has no map to view.
-fn belongs(row: &Architecture, ladder: &Architecture) -> bool {
+/// frame, context and loss, and the same view of the map unless the row has no map to view.
+fn belongs(row: &TrainConfig, ladder: &TrainConfig) -> bool {
     let frame = |a: &Architecture| (a.agent_frame, a.agent_frame && a.pedestrian_axis == PedestrianAxis::Motion);
-    frame(row) == frame(ladder)
-        && row.denoiser_context == ladder.denoiser_context
-        && (!row.components.map || row.map_view == ladder.map_view)
+    let (r, l) = (&row.model, &ladder.model);
+    frame(r) == frame(l)
+        && r.denoiser_context == l.denoiser_context
+        && row.loss == ladder.loss
+        && (!r.components.map || r.map_view == l.map_view)
 }
 
-/// The ladders among `rows` (each a model's architecture and its all-agent minFDE), one per
-/// setting of a full model's row that has every step, in the order of those rows.
-pub fn ladders(rows: &[(&Architecture, f64)]) -> Vec<Ladder> {
+/// The ladders among `rows` (each a model's training configuration and its all-agent minFDE),
+/// one per setting of a full model's row that has every step, in the order of those rows.
+pub fn ladders(rows: &[(&TrainConfig, f64)]) -> Vec<Ladder> {
     let mut out: Vec<Ladder> = Vec::new();
-    let mut seen: Vec<&Architecture> = Vec::new();
-    for &(top, _) in rows.iter().filter(|(a, _)| a.components == STEPS[3]) {
+    let mut seen: Vec<&TrainConfig> = Vec::new();
+    for &(top, _) in rows.iter().filter(|(t, _)| t.model.components == STEPS[3]) {
         if seen.iter().any(|s| belongs(top, s)) {
             continue;
         }
         seen.push(top);
         let steps: Vec<Vec<f64>> = STEPS
             .iter()
-            .map(|step| rows.iter().filter(|(a, _)| a.components == *step && belongs(a, top)).map(|r| r.1).collect())
+            .map(|step| rows.iter().filter(|(t, _)| t.model.components == *step && belongs(t, top)).map(|r| r.1).collect())
             .collect();
         if steps.iter().any(Vec::is_empty) {
             continue;
@@ -65,14 +68,16 @@ pub fn ladders(rows: &[(&Architecture, f64)]) -> Vec<Ladder> {
     out
 }
 
-/// The frame, the view of the map and the context of `a`, spelt out.
-pub fn setting_name(a: &Architecture) -> String {
-    let (frame, map, context) = setting_parts(a);
-    [Some(frame), Some(map), context].into_iter().flatten().collect::<Vec<_>>().join(", ")
+/// The frame, the view of the map and what else differs from LED's, spelt out.
+pub fn setting_name(t: &TrainConfig) -> String {
+    let (frame, map, others) = setting_parts(t);
+    [frame, map].into_iter().chain(others).collect::<Vec<_>>().join(", ")
 }
 
-/// The frame, the view of the map and (when not LED's own) the denoiser's context.
-pub fn setting_parts(a: &Architecture) -> (String, String, Option<String>) {
+/// The frame, the view of the map, and what else differs from LED's: the denoiser's context,
+/// the loss's step weights and its other weights.
+pub fn setting_parts(t: &TrainConfig) -> (String, String, Vec<String>) {
+    let (a, loss, led) = (&t.model, &t.loss, LossWeights::default());
     let frame = match (a.agent_frame, a.pedestrian_axis) {
         (false, _) => "ego frame",
         (true, PedestrianAxis::Heading) => "agent frame",
@@ -82,23 +87,36 @@ pub fn setting_parts(a: &Architecture) -> (String, String, Option<String>) {
         MapView::Scene => "the scene's polylines".to_string(),
         MapView::Local(n) => format!("each agent's {n} nearest polylines"),
     };
-    let context = (a.denoiser_context == DenoiserContext::Shared).then(|| "shared context".to_string());
-    (frame.to_string(), map, context)
+    let others = [
+        (a.denoiser_context == DenoiserContext::Shared).then(|| "shared context".to_string()),
+        (loss.steps != led.steps).then(|| format!("step weights {} → {}", loss.steps[0], loss.steps[1])),
+        ((loss.distance, loss.variance, loss.probability) != (led.distance, led.variance, led.probability))
+            .then(|| format!("loss weights {} / {} / {}", loss.distance, loss.variance, loss.probability)),
+    ];
+    (frame.to_string(), map, others.into_iter().flatten().collect())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn arch(step: usize, agent_frame: bool, map_view: MapView) -> Architecture {
-        Architecture { components: STEPS[step], agent_frame, map_view, ..Architecture::default() }
+    fn arch(step: usize, agent_frame: bool, map_view: MapView) -> TrainConfig {
+        let model = Architecture { components: STEPS[step], agent_frame, map_view, ..Architecture::default() };
+        TrainConfig { model, ..TrainConfig::default() }
+    }
+
+    fn with(t: TrainConfig, change: impl FnOnce(&mut TrainConfig)) -> TrainConfig {
+        let mut t = t;
+        change(&mut t);
+        t
     }
 
     #[test]
     fn each_setting_with_every_step_is_one_ladder_judged_at_the_mean_of_its_seeds() {
         let local = MapView::Local(8);
         let (ego, agent) = ([0, 1, 2, 3].map(|s| arch(s, false, MapView::Scene)), [0, 1, 2, 3].map(|s| arch(s, true, local)));
-        let shared = Architecture { denoiser_context: DenoiserContext::Shared, ..arch(3, false, MapView::Scene) };
+        let shared = with(arch(3, false, MapView::Scene), |t| t.model.denoiser_context = DenoiserContext::Shared);
+        let even = with(arch(3, false, MapView::Scene), |t| t.loss.steps = [1.0, 1.0]);
         let agent_scene = arch(3, true, MapView::Scene);
         let rows = [
             (&ego[0], 0.70),
@@ -118,6 +136,8 @@ mod tests {
             (&agent[3], 0.58),
             (&agent_scene, 0.60),
             (&shared, 0.65),
+            // Another loss is another setting, whose steps are not all there.
+            (&even, 0.55),
         ];
         let found = ladders(&rows);
         assert_eq!(found.len(), 2, "{found:?}");
@@ -135,14 +155,18 @@ mod tests {
         assert_eq!(ablation_name(&arch(0, false, MapView::Scene)), "vanilla (LED)");
         // A row without a map names no view of it.
         assert_eq!(ablation_name(&arch(0, true, MapView::Local(8))), "vanilla (LED), agent frame");
-        let motion = Architecture { pedestrian_axis: PedestrianAxis::Motion, ..arch(3, true, MapView::Scene) };
+        let motion = with(arch(3, true, MapView::Scene), |t| t.model.pedestrian_axis = PedestrianAxis::Motion);
         assert_eq!(ablation_name(&motion), "+ kinematics (full), agent frame, pedestrians along their motion");
         assert_eq!(
             ablation_name(&arch(1, true, MapView::Local(8))),
             "+ map encoder, agent frame, each agent's 8 nearest polylines"
         );
-        let shared = Architecture { denoiser_context: DenoiserContext::Shared, ..arch(3, false, MapView::Scene) };
+        let shared = with(arch(3, false, MapView::Scene), |t| t.model.denoiser_context = DenoiserContext::Shared);
         assert_eq!(ablation_name(&shared), "+ kinematics (full), shared context");
         assert_eq!(setting_name(&shared), "ego frame, the scene's polylines, shared context");
+        let even = with(arch(2, true, MapView::Local(8)), |t| t.loss.steps = [1.0, 1.0]);
+        assert_eq!(ablation_name(&even), "+ type embedding, agent frame, each agent's 8 nearest polylines, step weights 1 → 1");
+        let heavier = with(shared, |t| t.loss.distance = 10.0);
+        assert_eq!(setting_name(&heavier), "ego frame, the scene's polylines, shared context, loss weights 10 / 1 / 1");
     }
 }

@@ -12,7 +12,7 @@ use crate::eval::probability::{CalibrationSummary, temperature};
 use crate::eval::report::{PredictorReport, Report, predictor_report};
 use crate::eval::{Evaluation, Group, evaluate};
 use crate::model::predictor::ModelPredictor;
-use crate::model::{Architecture, Components, MapView, ParkDiffusion};
+use crate::model::{Components, MapView, ParkDiffusion};
 use crate::predict::Predictor;
 use crate::sample::{SampleSet, SplitName};
 use crate::train::TrainConfig;
@@ -147,11 +147,11 @@ fn tempering(val: &Evaluation, test: &Evaluation) -> Vec<Tempering> {
         .collect()
 }
 
-/// The Table III name of an architecture: its components, then what differs from the paper's
-/// setting ([`ladder::setting_parts`]): the agent frame, a local view of the map (when there is
-/// a map to view) and the shared context.
-pub fn ablation_name(a: &Architecture) -> String {
-    let c = a.components;
+/// The Table III name of a trained configuration: its components, then what differs from the
+/// paper's setting ([`ladder::setting_parts`]): the agent frame, a local view of the map (when
+/// there is a map to view), the shared context and another loss.
+pub fn ablation_name(t: &TrainConfig) -> String {
+    let (a, c) = (&t.model, t.model.components);
     let name = match (c.map, c.types, c.kinematics) {
         (false, false, false) => "vanilla (LED)",
         (true, false, false) => "+ map encoder",
@@ -159,9 +159,9 @@ pub fn ablation_name(a: &Architecture) -> String {
         (true, true, true) => "+ kinematics (full)",
         _ => "other components",
     };
-    let (frame, map, context) = ladder::setting_parts(a);
-    let differs = [a.agent_frame.then_some(frame), (c.map && a.map_view != MapView::Scene).then_some(map), context];
-    std::iter::once(name.to_string()).chain(differs.into_iter().flatten()).collect::<Vec<_>>().join(", ")
+    let (frame, map, others) = ladder::setting_parts(t);
+    let differs = [a.agent_frame.then_some(frame), (c.map && a.map_view != MapView::Scene).then_some(map)];
+    std::iter::once(name.to_string()).chain(differs.into_iter().flatten()).chain(others).collect::<Vec<_>>().join(", ")
 }
 
 fn info(t: &Trained) -> Result<ModelInfo> {
@@ -259,23 +259,23 @@ pub fn build(set: &SampleSet, hash: &str, main: &Trained, ablations: &[Trained],
     let rows = ablations
         .iter()
         .map(|t| {
-            let label = ablation_name(&t.checkpoint.model.architecture);
+            let label = ablation_name(&t.checkpoint.training);
             let model = ModelPredictor::new(&t.model, &label);
             let report = scored(set, &model)?;
-            let held = (!t.checkpoint.model.architecture.components.kinematics)
+            let held = (!t.checkpoint.training.model.components.kinematics)
                 .then(|| scored(set, &Held { inner: &model }).map(|h| HeldRow { groups: h.groups, feasibility: h.feasibility }))
                 .transpose()?;
             let row = Row { name: label, groups: report.groups };
             Ok(AblationRow { row, feasibility: report.feasibility, held, model: info(t)? })
         })
         .collect::<Result<Vec<_>>>()?;
-    let minimum = |held: bool| -> Vec<(&Architecture, f64)> {
+    let minimum = |held: bool| -> Vec<(&TrainConfig, f64)> {
         ablations
             .iter()
             .zip(&rows)
             .filter_map(|(t, row)| {
                 let groups = row.held.as_ref().filter(|_| held).map_or(&row.row.groups, |h| &h.groups);
-                Some((&t.checkpoint.model.architecture, groups.get(&Group::All)?.min_fde))
+                Some((&t.checkpoint.training, groups.get(&Group::All)?.min_fde))
             })
             .collect()
     };
