@@ -29,7 +29,9 @@ impl Predictor for Held<'_> {
             let v0 = [now[2].cos() * now[3], now[2].sin() * now[3]];
             for mode in &mut pred.modes {
                 let relative: Vec<[f32; 2]> = mode.iter().map(|p| [p[0] - now[0], p[1] - now[1]]).collect();
-                *mode = held_path(&relative, v0, dt).into_iter().map(|p| [p[0] + now[0], p[1] + now[1]]).collect();
+                mode.clear();
+                held_path(&relative, v0, dt, mode);
+                mode.iter_mut().for_each(|p| *p = [p[0] + now[0], p[1] + now[1]]);
             }
         }
         Ok(out)

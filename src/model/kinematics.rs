@@ -66,32 +66,28 @@ pub fn clamp_acceleration(p: &Tensor, v0: &Tensor, dt: f64) -> Result<Tensor> {
     let (n, k, t, _) = p.dims4()?;
     let targets = p.flatten_all()?.to_vec1::<f32>()?;
     let v0 = v0.flatten_all()?.to_vec1::<f32>()?;
-    let mut out = Vec::with_capacity(targets.len());
+    let mut out = Vec::with_capacity(n * k * t);
     for (row, target) in targets.chunks_exact(t * 2).enumerate() {
-        let start = [v0[row / k * 2], v0[row / k * 2 + 1]];
-        let path: Vec<[f32; 2]> = target.chunks_exact(2).map(|p| [p[0], p[1]]).collect();
-        out.extend(held_path(&path, start, dt as f32).into_iter().flatten());
+        held_path(target.as_chunks::<2>().0, [v0[row / k * 2], v0[row / k * 2 + 1]], dt as f32, &mut out);
     }
-    debug_assert_eq!(out.len(), n * k * t * 2);
-    Tensor::from_vec(out, (n, k, t, 2), p.device())
+    Tensor::from_vec(out.into_flattened(), (n, k, t, 2), p.device())
 }
 
 /// `path` (positions relative to the start, `dt` apart, leaving with velocity `v0`) with its
-/// accelerations held within μg: the first step's (2·(p₁ − v₀dt)/dt², exact for a control held
-/// over the step) and every second difference (p₊ − 2p + p₋)/dt² are clamped in turn and the
-/// positions rebuilt from them. Exact point-mass paths come back unchanged.
-pub fn held_path(path: &[[f32; 2]], v0: [f32; 2], dt: f32) -> Vec<[f32; 2]> {
+/// accelerations held within μg, appended to `out`: the first step's (2·(p₁ − v₀dt)/dt², exact
+/// for a control held over the step) and every second difference (p₊ − 2p + p₋)/dt² are clamped
+/// in turn and the positions rebuilt from them. Exact point-mass paths come back unchanged.
+pub fn held_path(path: &[[f32; 2]], v0: [f32; 2], dt: f32, out: &mut Vec<[f32; 2]>) {
     let (limit, dt2) = ((MU * G) as f32, dt * dt);
     // Scales `a` back to the limit when its norm exceeds it.
     let clamp = |a: [f32; 2]| {
         let scale = (limit / (a[0] * a[0] + a[1] * a[1] + 1e-12).sqrt()).min(1.0);
         [a[0] * scale, a[1] * scale]
     };
-    let Some(first) = path.first() else { return Vec::new() };
+    let Some(first) = path.first() else { return };
     let drift = [v0[0] * dt, v0[1] * dt];
     let a = clamp([(first[0] - drift[0]) * 2.0 / dt2, (first[1] - drift[1]) * 2.0 / dt2]);
     let (mut before, mut now) = ([0f32; 2], [drift[0] + a[0] * dt2 / 2.0, drift[1] + a[1] * dt2 / 2.0]);
-    let mut out = Vec::with_capacity(path.len());
     out.push(now);
     for want in &path[1..] {
         let straight = [2.0 * now[0] - before[0], 2.0 * now[1] - before[1]];
@@ -99,7 +95,6 @@ pub fn held_path(path: &[[f32; 2]], v0: [f32; 2], dt: f32) -> Vec<[f32; 2]> {
         (before, now) = (now, [straight[0] + a[0] * dt2, straight[1] + a[1] * dt2]);
         out.push(now);
     }
-    out
 }
 
 impl Kinematics {
