@@ -325,8 +325,7 @@ impl EncoderLayer {
 /// The weights of `varmap` as plain tensors, as a checkpoint loads them: nothing tracks them.
 #[cfg(test)]
 pub(crate) fn served(varmap: &candle_nn::VarMap) -> VarBuilder<'static> {
-    let plain = varmap.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.as_tensor().detach())).collect();
-    VarBuilder::from_tensors(plain, candle_core::DType::F32, &candle_core::Device::Cpu)
+    crate::train::init::frozen_but(varmap, &candle_core::Device::Cpu, |_| false)
 }
 
 #[cfg(test)]

@@ -7,9 +7,9 @@ use candle_nn::VarBuilder;
 
 /// The GRU. candle-nn's projects the input anew at every step; here all steps are projected in
 /// one matmul. A step is then a matmul and the gates: about twenty small ops
-/// where gradients are needed (training, frozen parts included: their weights are still
-/// variables), one pass over the rows ([`Gates`]) where nothing tracks them (a loaded
-/// checkpoint), since those small ops were most of the agent encoder's CPU time.
+/// where gradients are needed (the parts a training stage updates), one pass over the rows
+/// ([`Gates`]) where nothing tracks them (a loaded checkpoint, and the parts a stage keeps
+/// frozen), since those small ops were most of the agent encoder's CPU time.
 pub struct Gru {
     input: Linear,
     hidden: Linear,

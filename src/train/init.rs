@@ -45,6 +45,22 @@ pub fn builder(varmap: &VarMap, device: &Device) -> (VarBuilder<'static>, Hints)
     (VarBuilder::from_backend(Box::new(recorder), DType::F32, device.clone()), hints)
 }
 
+/// A builder over `varmap` in which the weights `trains` keeps are its variables and all others
+/// plain tensors over the same values. A model built from it for a stage runs its frozen parts
+/// as a loaded checkpoint runs them (the one-pass GRU, the convolution's taps, stacked layers),
+/// and the backward pass stops at them instead of computing gradients no optimizer reads.
+pub fn frozen_but(varmap: &VarMap, device: &Device, trains: impl Fn(&str) -> bool) -> VarBuilder<'static> {
+    let data = varmap.data().lock().expect("the variable map is not poisoned");
+    let tensors = data
+        .iter()
+        .map(|(name, var)| {
+            let t = var.as_tensor();
+            (name.clone(), if trains(name) { t.clone() } else { t.detach() })
+        })
+        .collect();
+    VarBuilder::from_tensors(tensors, DType::F32, device)
+}
+
 /// Draws every variable of `varmap` from its hint, in name order, with a generator seeded by
 /// `seed`; constants (layer norms) keep the values they were made with.
 pub fn reseed(varmap: &VarMap, hints: &Hints, seed: u64) -> Result<()> {

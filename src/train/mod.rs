@@ -1,7 +1,8 @@
 //! Two-stage training (paper Sec. III-F, after LED): stage 1 trains the encoders and the denoiser
 //! to predict the noise in noised ground truth; stage 2 freezes the denoiser and trains the rest —
 //! initializer, kinematic layers, encoders — through the frozen leapfrog steps, with the weighted
-//! min-over-K distance plus the cross-entropy of the mode probabilities. AdamW with a per-epoch
+//! min-over-K distance plus the cross-entropy of the mode probabilities. Each stage runs a model
+//! whose frozen weights are plain tensors, so that no gradient is computed for them. AdamW with a per-epoch
 //! exponential learning-rate decay, global gradient-norm clipping, a seed for everything random,
 //! a progress bar with loss and ETA, validation figures after each stage-2 epoch, and a
 //! checkpoint after every epoch (weights, optimizer moments, progress) that a resumed run continues
@@ -104,6 +105,13 @@ fn stage_vars(model: &ParkDiffusion, varmap: &VarMap, stage: u8) -> Vec<(String,
     named
 }
 
+/// `model` as stage `stage` trains it: the weights it updates are `varmap`'s variables, the
+/// frozen ones plain tensors over the same values ([`init::frozen_but`]).
+fn staged(model: &ParkDiffusion, varmap: &VarMap, stage: u8) -> Result<ParkDiffusion> {
+    let vb = init::frozen_but(varmap, model.device(), |name| model.trains(name, stage));
+    Ok(ParkDiffusion::new(model.config.clone(), vb)?)
+}
+
 /// The commit of the working tree, or "unknown" outside a git checkout.
 fn git_commit() -> String {
     std::process::Command::new("git")
@@ -174,12 +182,13 @@ pub fn train(set: &SampleSet, hash: &str, cfg: &TrainConfig, out: &Path, resume:
             // Within a stage, the moments carry on from where the run stopped.
             opt.load(&out.join(OPTIMIZER))?;
         }
+        let trained = staged(&model, &varmap, stage)?;
         for epoch in done..epochs {
             opt.params.lr = cfg.rate_of_epoch(epoch);
-            let loss = run_epoch(&model, set, &train, cfg, stage, epoch, &mut opt)?;
+            let loss = run_epoch(&trained, set, &train, cfg, stage, epoch, &mut opt)?;
             let mut log = EpochLog { stage, epoch, train_loss: loss, val_min_ade: None, val_min_fde: None, val_miss_rate: None };
             if stage == 2 {
-                validate(&model, set, cfg, &mut log)?;
+                validate(&trained, set, cfg, &mut log)?;
             }
             eprintln!(
                 "stage {stage} epoch {} of {epochs}: loss {loss:.4}{}",
@@ -245,11 +254,12 @@ pub fn epoch_seconds(set: &SampleSet, cfg: &TrainConfig, timed: usize) -> Result
     let mut seconds = [0.0; 2];
     for (stage, out) in [1u8, 2].into_iter().zip(&mut seconds) {
         let mut opt = AdamW::new(stage_vars(&model, &varmap, stage), Params { lr: cfg.learning_rate, ..Params::default() })?;
+        let trained = staged(&model, &varmap, stage)?;
         let (mut rng, batches) = epoch_batches(&train, cfg, stage, 0);
         let n = timed.clamp(1, batches.len().max(1));
         let t = Instant::now();
         for chunk in batches.iter().take(n) {
-            step(&model, set, chunk, stage, &mut rng, cfg, &mut opt)?;
+            step(&trained, set, chunk, stage, &mut rng, cfg, &mut opt)?;
         }
         *out = t.elapsed().as_secs_f64() / n as f64 * batches.len() as f64;
     }

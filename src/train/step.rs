@@ -150,8 +150,9 @@ mod tests {
 
     const SEED: u64 = 1;
 
-    #[test]
-    fn shards_weighted_by_their_scored_agents_give_the_whole_batch_loss_and_gradient() {
+    /// A small set, a configuration, seeded weights and five samples of different sizes (so that
+    /// shards are padded differently and hold different numbers of scored agents).
+    fn fixture() -> (SampleSet, TrainConfig, VarMap, ParkDiffusion) {
         let sim = SimConfig { recordings: 1, minutes: 0.5, warmup_s: 90.0, ..SimConfig::default() };
         let rec = simulate_recording(&sim, 5).0;
         let split = Split { train: vec![rec.name.clone()], val: vec![], test: vec![] };
@@ -165,8 +166,10 @@ mod tests {
         let (vb, hints) = super::super::init::builder(&varmap, &Device::Cpu);
         let model = ParkDiffusion::new(cfg.model(&set), vb).unwrap();
         super::super::init::reseed(&varmap, &hints, SEED).unwrap();
-        // Samples of different sizes, so that the shards are padded differently and hold different
-        // numbers of scored agents.
+        (set, cfg, varmap, model)
+    }
+
+    fn chunk_of(set: &SampleSet) -> Vec<&Sample> {
         let mut chunk: Vec<&Sample> = Vec::new();
         for s in &set.samples {
             if chunk.len() < 5 && chunk.iter().all(|c| c.agents.len() != s.agents.len()) {
@@ -174,7 +177,24 @@ mod tests {
             }
         }
         assert_eq!(chunk.len(), 5);
-        let named: Vec<(String, Var)> = varmap.data().lock().unwrap().iter().map(|(n, v)| (n.clone(), v.clone())).collect();
+        chunk
+    }
+
+    fn named(varmap: &VarMap) -> Vec<(String, Var)> {
+        varmap.data().lock().unwrap().iter().map(|(n, v)| (n.clone(), v.clone())).collect()
+    }
+
+    /// The largest difference between `a` and `b`, and the largest magnitude of `a`.
+    fn gap(a: &Tensor, b: &Tensor) -> (f32, f32) {
+        let max = |t: Tensor| t.abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+        (max((a - b).unwrap()), max(a.clone()))
+    }
+
+    #[test]
+    fn shards_weighted_by_their_scored_agents_give_the_whole_batch_loss_and_gradient() {
+        let (set, cfg, varmap, model) = fixture();
+        let chunk = chunk_of(&set);
+        let named = named(&varmap);
         let vars: Vec<Var> = named.iter().map(|(_, v)| v.clone()).collect();
         for stage in [1u8, 2] {
             let draws = (stage == 1).then(|| Draws::new(&chunk, &model, &mut SeededRng::seed_from_u64(3)));
@@ -185,8 +205,7 @@ mod tests {
             for (name, v) in &named {
                 match (one.get(v.as_tensor()), three.get(v.as_tensor())) {
                     (Some(a), Some(b)) => {
-                        let gap = (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
-                        let size = a.abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+                        let (gap, size) = gap(a, b);
                         assert!(gap <= 1e-4 * size + 1e-7, "stage {stage}: {name}'s gradient off by {gap} (largest {size})");
                         compared += 1;
                     }
@@ -195,6 +214,42 @@ mod tests {
                 }
             }
             assert!(compared > 20, "stage {stage}: only {compared} gradients");
+        }
+    }
+
+    /// The model a stage trains ([`super::super::staged`]) gives the weights the stage updates
+    /// the loss and gradients the whole model of variables gives them, and computes none for the
+    /// frozen ones (which the whole model does: that is the work it saves).
+    #[test]
+    fn a_staged_model_gives_the_trained_weights_their_gradients_and_the_frozen_none() {
+        let (set, cfg, varmap, model) = fixture();
+        let chunk = chunk_of(&set);
+        let named = named(&varmap);
+        let vars: Vec<Var> = named.iter().map(|(_, v)| v.clone()).collect();
+        for stage in [1u8, 2] {
+            let staged = super::super::staged(&model, &varmap, stage).unwrap();
+            let draws = (stage == 1).then(|| Draws::new(&chunk, &model, &mut SeededRng::seed_from_u64(3)));
+            let (loss, whole) = gradient(&model, &set, &chunk, draws.as_ref(), &cfg, 1, vars.iter()).unwrap();
+            let (staged_loss, only) = gradient(&staged, &set, &chunk, draws.as_ref(), &cfg, 1, vars.iter()).unwrap();
+            assert!((loss - staged_loss).abs() < 1e-5 * loss.abs().max(1.0), "stage {stage}: {loss} against {staged_loss}");
+            let (mut trained, mut frozen_in_whole) = (0, 0);
+            for (name, v) in &named {
+                let (a, b) = (whole.get(v.as_tensor()), only.get(v.as_tensor()));
+                if !model.trains(name, stage) {
+                    assert!(b.is_none(), "stage {stage}: the staged model computed a gradient for frozen {name}");
+                    frozen_in_whole += a.is_some() as usize;
+                } else if let (Some(a), Some(b)) = (a, b) {
+                    let (gap, size) = gap(a, b);
+                    assert!(gap <= 1e-4 * size + 1e-7, "stage {stage}: {name}'s gradient off by {gap} (largest {size})");
+                    trained += 1;
+                } else {
+                    assert!(a.is_none() && b.is_none(), "stage {stage}: {name} has a gradient in one model only");
+                }
+            }
+            assert!(trained > 20, "stage {stage}: only {trained} gradients");
+            if stage == 2 {
+                assert!(frozen_in_whole > 10, "the whole model computes the frozen denoiser's gradients: {frozen_in_whole}");
+            }
         }
     }
 }
