@@ -150,8 +150,7 @@ mod tests {
 
     const SEED: u64 = 1;
 
-    /// A small set, a configuration, seeded weights and five samples of different sizes (so that
-    /// shards are padded differently and hold different numbers of scored agents).
+    /// A small set, a configuration and a model with seeded weights.
     fn fixture() -> (SampleSet, TrainConfig, VarMap, ParkDiffusion) {
         let sim = SimConfig { recordings: 1, minutes: 0.5, warmup_s: 90.0, ..SimConfig::default() };
         let rec = simulate_recording(&sim, 5).0;
@@ -169,7 +168,17 @@ mod tests {
         (set, cfg, varmap, model)
     }
 
-    fn chunk_of(set: &SampleSet) -> Vec<&Sample> {
+    /// The loss of stage `stage` and the gradients of `named`'s variables, from `model` on five
+    /// samples of `set` of different sizes (so that shards are padded differently and hold
+    /// different numbers of scored agents), in `shards` shards (stage 1 with fixed draws).
+    fn gradients_of(
+        model: &ParkDiffusion,
+        set: &SampleSet,
+        cfg: &TrainConfig,
+        named: &[(String, Var)],
+        stage: u8,
+        shards: usize,
+    ) -> (f64, GradStore) {
         let mut chunk: Vec<&Sample> = Vec::new();
         for s in &set.samples {
             if chunk.len() < 5 && chunk.iter().all(|c| c.agents.len() != s.agents.len()) {
@@ -177,7 +186,8 @@ mod tests {
             }
         }
         assert_eq!(chunk.len(), 5);
-        chunk
+        let draws = (stage == 1).then(|| Draws::new(&chunk, model, &mut SeededRng::seed_from_u64(3)));
+        gradient(model, set, &chunk, draws.as_ref(), cfg, shards, named.iter().map(|(_, v)| v)).unwrap()
     }
 
     fn named(varmap: &VarMap) -> Vec<(String, Var)> {
@@ -193,13 +203,10 @@ mod tests {
     #[test]
     fn shards_weighted_by_their_scored_agents_give_the_whole_batch_loss_and_gradient() {
         let (set, cfg, varmap, model) = fixture();
-        let chunk = chunk_of(&set);
         let named = named(&varmap);
-        let vars: Vec<Var> = named.iter().map(|(_, v)| v.clone()).collect();
         for stage in [1u8, 2] {
-            let draws = (stage == 1).then(|| Draws::new(&chunk, &model, &mut SeededRng::seed_from_u64(3)));
-            let (whole, one) = gradient(&model, &set, &chunk, draws.as_ref(), &cfg, 1, vars.iter()).unwrap();
-            let (sharded, three) = gradient(&model, &set, &chunk, draws.as_ref(), &cfg, 3, vars.iter()).unwrap();
+            let (whole, one) = gradients_of(&model, &set, &cfg, &named, stage, 1);
+            let (sharded, three) = gradients_of(&model, &set, &cfg, &named, stage, 3);
             assert!((whole - sharded).abs() < 1e-5 * whole.abs().max(1.0), "stage {stage}: {whole} against {sharded}");
             let mut compared = 0;
             for (name, v) in &named {
@@ -223,14 +230,11 @@ mod tests {
     #[test]
     fn a_staged_model_gives_the_trained_weights_their_gradients_and_the_frozen_none() {
         let (set, cfg, varmap, model) = fixture();
-        let chunk = chunk_of(&set);
         let named = named(&varmap);
-        let vars: Vec<Var> = named.iter().map(|(_, v)| v.clone()).collect();
         for stage in [1u8, 2] {
             let staged = super::super::staged(&model, &varmap, stage).unwrap();
-            let draws = (stage == 1).then(|| Draws::new(&chunk, &model, &mut SeededRng::seed_from_u64(3)));
-            let (loss, whole) = gradient(&model, &set, &chunk, draws.as_ref(), &cfg, 1, vars.iter()).unwrap();
-            let (staged_loss, only) = gradient(&staged, &set, &chunk, draws.as_ref(), &cfg, 1, vars.iter()).unwrap();
+            let (loss, whole) = gradients_of(&model, &set, &cfg, &named, stage, 1);
+            let (staged_loss, only) = gradients_of(&staged, &set, &cfg, &named, stage, 1);
             assert!((loss - staged_loss).abs() < 1e-5 * loss.abs().max(1.0), "stage {stage}: {loss} against {staged_loss}");
             let (mut trained, mut frozen_in_whole) = (0, 0);
             for (name, v) in &named {
