@@ -5,6 +5,7 @@
 
 pub mod api;
 pub mod baselines;
+pub mod calibrate;
 pub mod data;
 pub mod error;
 pub mod eval;

@@ -93,6 +93,28 @@ fn the_pipeline_runs_from_the_command_line() {
     let first: serde_json::Value = serde_json::from_str(std::fs::read_to_string(&dump).unwrap().lines().next().unwrap()).unwrap();
     assert_eq!(first["truth"].as_array().unwrap().len(), 10);
     assert_eq!(first["modes"][0].as_array().unwrap().len(), 10);
+    // `calibrate` on a copy of the shipped model: the settings it chose on the validation
+    // recording, written into the copy's config.json, which still loads.
+    let model = dir.join("model");
+    std::fs::create_dir_all(&model).unwrap();
+    for file in ["config.json", "model.safetensors"] {
+        std::fs::copy(format!("models/parkdiffusion-sim/{file}"), model.join(file)).unwrap();
+    }
+    let chosen = dir.join("calibrate.json");
+    let m = model.to_str().unwrap();
+    let o = run(&["calibrate", "--model", m, "--samples", cache.to_str().unwrap(), "--json", chosen.to_str().unwrap()]);
+    assert!(o.status.success() && text(&o).contains("| steps | minFDE [m] |"), "{}", text(&o));
+    let chosen: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&chosen).unwrap()).unwrap();
+    let config: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(model.join("config.json")).unwrap()).unwrap();
+    let architecture = &config["model"]["architecture"];
+    assert_eq!(chosen["steps"].as_array().unwrap().len() as u64, architecture["leapfrog_steps"].as_u64().unwrap());
+    assert_eq!(architecture["inference_steps"], chosen["inference_steps"]);
+    for t in chosen["temperatures"].as_array().unwrap() {
+        assert_eq!(architecture["temperatures"][t["class"].as_str().unwrap()], t["temperature"], "{config}");
+    }
+    assert!(chosen["temperatures"].as_array().unwrap().iter().any(|t| t["class"] == "pedestrian"), "{chosen}");
+    let o = run(&["eval", "--predictor", "model", "--model", m, "--samples", cache.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
     std::fs::remove_dir_all(dir).unwrap();
 }
 

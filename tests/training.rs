@@ -290,3 +290,48 @@ fn a_kill_while_saving_leaves_the_last_committed_checkpoint() {
     assert!(err.contains("model.safetensors") && err.contains("damaged"), "{err}");
     std::fs::remove_dir_all(base).unwrap();
 }
+
+/// `calibrate` reads the validation split only, chooses steps by its rule, and the temperatures
+/// it writes make the model give the probabilities the evaluation's tempering scored.
+#[test]
+fn calibration_chooses_on_validation_and_the_model_applies_its_temperatures() {
+    use parkdiffusion::calibrate::calibrate;
+    use parkdiffusion::eval::probability::temperature;
+    use parkdiffusion::scene::Class;
+    let set = samples_of(3);
+    let base = std::env::temp_dir().join(format!("pd-calibrate-{}", std::process::id()));
+    train(&set, "hash", &tiny_training(), &base, false).unwrap();
+    let (mut model, _) = load_model(&base).unwrap();
+    model.config.architecture.temperatures.insert(Class::Vehicle, 3.0);
+    let chosen = calibrate(&set, &mut model).unwrap();
+    assert!(model.config.architecture.temperatures.is_empty(), "calibration fits the trained probabilities");
+    let trained = model.config.architecture.leapfrog_steps;
+    assert_eq!(chosen.steps.iter().map(|r| r.steps).collect::<Vec<_>>(), (1..=trained).collect::<Vec<_>>());
+    let reference = chosen.steps[trained - 1].min_fde;
+    let fewest = chosen.steps.iter().find(|r| r.min_fde <= reference * 1.03).unwrap().steps;
+    assert_eq!(chosen.inference_steps, fewest);
+    let without_test = calibrate(&set.clone().without(SplitName::Test), &mut model).unwrap();
+    // The same choices (the figures agree up to the order of the parallel sums).
+    assert_eq!((without_test.inference_steps, without_test.by_class()), (chosen.inference_steps, chosen.by_class()));
+    for (a, b) in without_test.steps.iter().zip(&chosen.steps) {
+        assert!((a.min_fde - b.min_fde).abs() < 1e-9);
+    }
+    assert!(chosen.temperatures.iter().any(|t| t.class == Class::Pedestrian));
+
+    // Grid temperatures 2 and 1/2 for pedestrians and vehicles, applied by the model, give the
+    // figures the evaluation's own tempering gives the untempered model.
+    let at = |model: &parkdiffusion::model::ParkDiffusion| {
+        let p = ModelPredictor { steps: chosen.inference_steps, ..ModelPredictor::new(model, "model") };
+        evaluate(&set, &p, SplitName::Val, None).unwrap()
+    };
+    let untempered = at(&model);
+    model.config.architecture.temperatures = [(Class::Pedestrian, temperature(18)), (Class::Vehicle, temperature(6))].into();
+    let tempered = at(&model);
+    for (group, index) in [(Group::Pedestrian, 18), (Group::Vehicle, 6)] {
+        let (want, got) =
+            (untempered.probability[&group].summary_at(index).unwrap(), tempered.probability[&group].summary().unwrap());
+        assert!((want.ece - got.ece).abs() < 1e-5 && (want.brier_min_fde - got.brier_min_fde).abs() < 1e-5, "{group:?}");
+        assert_ne!(untempered.probability[&group].summary().unwrap().ece, got.ece, "{group:?}: tempering changed nothing");
+    }
+    std::fs::remove_dir_all(base).unwrap();
+}

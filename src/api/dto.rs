@@ -212,7 +212,7 @@ pub struct PredictOptions {
     /// K, 1 to the model's trained K (default: trained K).
     #[schema(minimum = 1)]
     pub modes: Option<usize>,
-    /// Denoising steps, 0 to the model's diffusion steps (default: the trained leapfrog steps).
+    /// Denoising steps, 0 to the model's diffusion steps (default: its inference steps, as `/info` gives them).
     pub steps: Option<usize>,
     /// Percentage of the scene's polylines hidden from the model (Table IV's context masking).
     #[schema(minimum = 0, maximum = 100)]

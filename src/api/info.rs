@@ -7,6 +7,7 @@ use super::stream::{MAX_FRAME_AGENTS, MAX_MESSAGE};
 use axum::Json;
 use axum::extract::State;
 use serde::Serialize;
+use std::collections::BTreeMap;
 use utoipa::ToSchema;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -49,6 +50,10 @@ pub struct ModelIdentity {
     pub modes: usize,
     pub inference_steps: usize,
     pub leapfrog_steps: usize,
+    /// The temperature of the mode probabilities per class (p_k ∝ p_k^(1/T)), fitted on the
+    /// validation split; a class not named has the probabilities as trained.
+    #[schema(example = json!({"pedestrian": 1.26, "vehicle": 1.0}))]
+    pub temperatures: BTreeMap<String, f64>,
     /// T_p and T_f steps of `dt` seconds; agents within `radius` metres of the ego.
     pub history: usize,
     pub future: usize,
@@ -89,6 +94,7 @@ async fn info(State(state): State<AppState>) -> Json<ServerInfo> {
                     modes: a.modes,
                     inference_steps: a.inference_steps,
                     leapfrog_steps: a.leapfrog_steps,
+                    temperatures: a.temperatures.iter().map(|(c, t)| (c.name().to_string(), *t)).collect(),
                     history: s.history,
                     future: s.future,
                     dt: s.dt,

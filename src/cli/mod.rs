@@ -2,6 +2,7 @@
 //! writes JSON where asked); all errors come back as [`parkdiffusion::Error`].
 
 mod bench;
+mod calibrate;
 mod data;
 mod eval;
 mod fold;
@@ -109,6 +110,21 @@ enum Command {
         #[arg(long)]
         resume: bool,
     },
+    /// Choose a trained model's inference steps (the fewest within 3 % of the trained count's
+    /// minFDE) and one temperature per class for its mode probabilities, on the validation split,
+    /// and write them into its config.json.
+    Calibrate {
+        #[arg(long, default_value = "models/parkdiffusion-sim")]
+        model: PathBuf,
+        #[command(flatten)]
+        source: parkdiffusion::data::Source,
+        /// A sample cache written by `samples` (instead of --data).
+        #[arg(long, conflicts_with = "data")]
+        samples: Option<PathBuf>,
+        /// Also write the figures as JSON to this file (`-`: only the JSON, on standard output).
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Latency and throughput of the model (prints figures, asserts nothing).
     Bench {
         /// A trained model directory; default: the untrained default configuration.
@@ -210,7 +226,7 @@ enum Command {
         /// K: modes predicted, up to the trained K (default: the trained K).
         #[arg(long)]
         modes: Option<usize>,
-        /// Denoising steps (default: the trained leapfrog steps).
+        /// Denoising steps (default: the model's inference steps).
         #[arg(long)]
         steps: Option<usize>,
         /// Score every predictor a second time with its vehicles' and cyclists' modes held to
@@ -247,6 +263,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Loadtest { model, agents, seconds, rate, json } => {
             load::run(load::LoadArgs { model, agents, seconds, rate, json })
         }
+        Command::Calibrate { model, source, samples, json } => calibrate::run(&model, &source, samples, Output(json.as_deref())),
         Command::Openapi { out } => serve::openapi(out.as_deref()),
         Command::Bench { model, source, samples, pause_ms, json } => {
             bench::run(model, &source, samples, pause_ms, Output(json.as_deref()))

@@ -29,6 +29,7 @@ pub fn run(model: &Path, ablations: &[PathBuf], configs: &Path, samples: Option<
     let samples_arg = samples.as_ref().map_or(String::new(), |s| format!(" --samples {}", s.display()));
     let mut reproduce: Vec<String> =
         std::iter::once(&main).chain(&ablations).map(|t| train_command(t, configs, &samples_arg)).collect();
+    reproduce.insert(1, format!("cargo run --release -- calibrate --model {}{samples_arg}", model.display()));
     let listed: Vec<String> = ablations.iter().map(|t| t.dir.display().to_string()).collect();
     reproduce.push(format!(
         "cargo run --release -- report --model {}{}{samples_arg}",

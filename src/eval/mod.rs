@@ -35,7 +35,7 @@ pub enum Group {
 }
 
 impl Group {
-    fn of(class: Class) -> Option<Group> {
+    pub fn of(class: Class) -> Option<Group> {
         match class {
             Class::Vehicle => Some(Group::Vehicle),
             Class::Pedestrian => Some(Group::Pedestrian),

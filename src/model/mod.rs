@@ -31,6 +31,7 @@ pub mod schedule;
 pub mod type_embedding;
 
 use crate::sample::SampleConfig;
+use crate::scene::Class;
 use batch::Batch;
 use candle_core::{D, Result, Tensor};
 use candle_nn::VarBuilder;
@@ -43,6 +44,7 @@ use kinematics::Kinematics;
 pub use map_encoder::MapView;
 use schedule::Schedule;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// Metres to the diffusion's units.
 pub const Y_SCALE: f64 = 0.1;
@@ -99,6 +101,10 @@ pub struct Architecture {
     /// Denoising steps at inference (τ' ≤ τ: the initializer then stands in for step τ'),
     /// chosen on the validation split once the model is trained.
     pub inference_steps: usize,
+    /// Temperatures of the mode probabilities per class (p_k ∝ p_k^(1/T)), fitted on the
+    /// validation split once the model is trained; a class not named keeps the trained ones.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub temperatures: BTreeMap<Class, f64>,
 }
 
 impl Default for Architecture {
@@ -121,6 +127,7 @@ impl Default for Architecture {
             beta_end: 5e-2,
             leapfrog_steps: 5,
             inference_steps: 5,
+            temperatures: BTreeMap::new(),
         }
     }
 }
@@ -144,6 +151,9 @@ impl Architecture {
                 "leapfrog_steps {} and inference_steps {} must lie in 1..={} (diffusion_steps)",
                 self.leapfrog_steps, self.inference_steps, self.diffusion_steps
             ));
+        }
+        if let Some((class, t)) = self.temperatures.iter().find(|(_, t)| !(t.is_finite() && **t > 0.0)) {
+            return fail(format!("temperatures.{}: {t} is not a positive number", class.name()));
         }
         Ok(())
     }
@@ -316,7 +326,8 @@ impl ParkDiffusion {
             self.refine(&proposal.candidates, &denoiser_context, steps.unwrap_or(self.config.architecture.inference_steps))?;
         let refined = present.turn(&self.bounded(&present, refined)?, true)?;
         let trajectories = refined.broadcast_add(&present.position.unsqueeze(2)?.unsqueeze(2)?)?;
-        Ok(Output { trajectories, probabilities: candle_nn::ops::softmax(&proposal.logits, D::Minus1)? })
+        let logits = initializer::tempered(&proposal.logits, &b.types, &self.config.architecture.temperatures)?;
+        Ok(Output { trajectories, probabilities: candle_nn::ops::softmax(&logits, D::Minus1)? })
     }
 }
 

@@ -164,11 +164,17 @@ pub fn report_markdown(r: &ModelReport) -> String {
         out += &format!("| {} |{}\n", row.name, summary_cells(&row.groups));
     }
     if !r.temperature.is_empty() {
-        out += "\n## Mode probabilities tempered on the validation split\n\n\
-                One temperature per group (p_k ∝ p_k^(1/T), chosen on a grid from 1/4 to 4 by the likelihood of \
-                the best mode on the validation split), scored on the test split.\n\n\
-                | agents | T | ECE as given | ECE tempered | brier-minFDE as given | brier-minFDE tempered |\n\
-                |---|---:|---:|---:|---:|---:|\n";
+        let own: Vec<String> = m.temperatures.iter().map(|(c, t)| format!("{} {t:.2}", c.name())).collect();
+        let own = if own.is_empty() { "none".to_string() } else { own.join(", ") };
+        out += &format!(
+            "\n## Mode probabilities tempered on the validation split\n\n\
+             The model's own temperatures per class (p_k ∝ p_k^(1/T), fitted by `calibrate` on the validation split; \
+             the probabilities \"as given\" are theirs): {own}. On top of them, one more temperature per group, chosen \
+             on a grid from 1/4 to 4 by the likelihood of the best mode on the validation split, scored on the test \
+             split.\n\n\
+             | agents | T | ECE as given | ECE tempered | brier-minFDE as given | brier-minFDE tempered |\n\
+             |---|---:|---:|---:|---:|---:|\n"
+        );
         for t in &r.temperature {
             out += &format!(
                 "| {} | {:.2} | {:.3} | {:.3} | {:.3} | {:.3} |\n",

@@ -15,6 +15,7 @@ use crate::model::predictor::ModelPredictor;
 use crate::model::{Components, MapView, ParkDiffusion};
 use crate::predict::Predictor;
 use crate::sample::{SampleSet, SplitName};
+use crate::scene::Class;
 use crate::train::TrainConfig;
 use crate::train::checkpoint::{Checkpoint, EpochLog};
 use crate::{Error, Result};
@@ -51,6 +52,8 @@ pub struct ModelInfo {
     pub training_seconds: f64,
     pub history: Vec<EpochLog>,
     pub inference_steps: usize,
+    /// The mode probabilities' temperatures per class, fitted on the validation split.
+    pub temperatures: BTreeMap<Class, f64>,
 }
 
 #[derive(Serialize)]
@@ -115,8 +118,9 @@ pub struct ModelReport {
     /// The model with 1, 2, … denoising steps on the **validation** split, the table that
     /// chose its `inference_steps` (rows named by the steps).
     pub steps_on_val: Vec<Row>,
-    /// Per group: the mode probabilities with a temperature fitted on the validation split
-    /// (at the model's inference steps), scored on the test split before and after.
+    /// Per group: the mode probabilities with one more temperature, on top of the model's own,
+    /// fitted on the validation split (at the model's inference steps), scored on the test split
+    /// before and after.
     pub temperature: Vec<Tempering>,
     /// The commands that train the models and write this report again.
     pub reproduce: Vec<String>,
@@ -179,6 +183,7 @@ fn info(t: &Trained) -> Result<ModelInfo> {
         training_seconds: c.progress.seconds,
         history: c.history.clone(),
         inference_steps: c.model.architecture.inference_steps,
+        temperatures: c.model.architecture.temperatures.clone(),
     })
 }
 
